@@ -1,0 +1,1 @@
+//! verity: a CPU path-traced reference renderer for fog and lights.
