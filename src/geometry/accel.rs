@@ -1,0 +1,271 @@
+//! The acceleration structure: an obvhs CWBVH over triangles and spheres, closest hit and
+//! occlusion. This is the only file that imports obvhs.
+//!
+//! The BVH works in a space scaled from the world by a power of two `scale` (exact in
+//! floating point) chosen so that the scene's extent is about 100 units: obvhs's CWBVH
+//! ignores boxes closer than 1e-4 units along the ray, which would swallow whole scenes a
+//! millimetre across, and the scaling makes that floor a constant fraction of the scene.
+//! Directions stay unit length, so t scales by the same factor.
+
+use std::time::Duration;
+
+use glam::{Affine3A, Vec3, Vec3A};
+use obvhs::aabb::Aabb;
+use obvhs::cwbvh::CwBvh;
+use obvhs::cwbvh::builder::build_cwbvh;
+use obvhs::ray::{Ray as BvhRay, RayHit};
+use obvhs::{Boundable, BvhBuildParams};
+
+use super::shapes::{SphereInstance, Triangle, intersect_sphere, intersect_triangle};
+
+/// One primitive in the BVH's order and space.
+#[derive(Clone, Debug)]
+enum Prim {
+    Tri {
+        v0: Vec3A,
+        e1: Vec3A,
+        e2: Vec3A,
+        cull: bool,
+    },
+    Sphere {
+        object_from_bvh: Box<Affine3A>,
+        cull_sign: f32,
+    },
+}
+
+struct Bound(Aabb);
+
+impl Boundable for Bound {
+    fn aabb(&self) -> Aabb {
+        self.0
+    }
+}
+
+/// A closest hit: world distance, the scene's primitive index (triangles first, then
+/// spheres), and the triangle barycentrics (b1, b2).
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    pub t: f32,
+    pub prim: u32,
+    pub b1: f32,
+    pub b2: f32,
+}
+
+/// The BVH and its primitives.
+pub struct Accel {
+    bvh: Option<CwBvh>,
+    prims: Vec<Prim>,
+    /// BVH slot -> scene primitive index.
+    order: Vec<u32>,
+    scale: f32,
+    inv_scale: f32,
+    /// World-space bounds of everything (empty when there is nothing).
+    pub bounds_min: Vec3,
+    pub bounds_max: Vec3,
+}
+
+impl Accel {
+    /// Builds the BVH over the triangles (indices 0..n) and spheres (n..n+m). Degenerate
+    /// triangles are kept in the index space but can never be hit.
+    pub fn build(triangles: &[Triangle], spheres: &[SphereInstance]) -> Accel {
+        let mut wmin = Vec3::splat(f32::INFINITY);
+        let mut wmax = Vec3::splat(f32::NEG_INFINITY);
+        let sphere_bounds: Vec<(Vec3, Vec3)> = spheres
+            .iter()
+            .map(|s| {
+                let m = s.world_from_object;
+                let r = Vec3::new(
+                    m.matrix3.row(0).length(),
+                    m.matrix3.row(1).length(),
+                    m.matrix3.row(2).length(),
+                );
+                let c = Vec3::from(m.translation);
+                (c - r, c + r)
+            })
+            .collect();
+        for t in triangles.iter().filter(|t| !t.is_degenerate()) {
+            for p in t.p {
+                wmin = wmin.min(p);
+                wmax = wmax.max(p);
+            }
+        }
+        for (lo, hi) in &sphere_bounds {
+            wmin = wmin.min(*lo);
+            wmax = wmax.max(*hi);
+        }
+        let extent = (wmax - wmin).max_element();
+        let scale = if extent.is_finite() && extent > 0.0 {
+            2f32.powi((100.0 / extent).log2().round().clamp(-100.0, 100.0) as i32)
+        } else {
+            1.0
+        };
+        let ray_from_world = Affine3A::from_scale(Vec3::splat(scale));
+
+        let mut prims = Vec::with_capacity(triangles.len() + spheres.len());
+        let mut bounds = Vec::with_capacity(prims.capacity());
+        for t in triangles {
+            let [a, b, c] = t.p.map(|p| Vec3A::from(p * scale));
+            let aabb = if t.is_degenerate() {
+                // Never hit: a box no ray can enter keeps the index space dense.
+                Aabb {
+                    min: Vec3A::splat(f32::MAX),
+                    max: Vec3A::splat(f32::MAX),
+                }
+            } else {
+                Aabb {
+                    min: a.min(b).min(c),
+                    max: a.max(b).max(c),
+                }
+            };
+            prims.push(Prim::Tri {
+                v0: a,
+                e1: b - a,
+                e2: c - a,
+                cull: t.cull_back_faces && !t.is_degenerate(),
+            });
+            bounds.push(Bound(aabb));
+        }
+        for (s, (lo, hi)) in spheres.iter().zip(&sphere_bounds) {
+            let cull_sign = if s.cull_back_faces {
+                s.front_sign()
+            } else {
+                0.0
+            };
+            prims.push(Prim::Sphere {
+                object_from_bvh: Box::new(s.object_from_world * ray_from_world.inverse()),
+                cull_sign,
+            });
+            bounds.push(Bound(Aabb {
+                min: Vec3A::from(*lo * scale),
+                max: Vec3A::from(*hi * scale),
+            }));
+        }
+
+        let (bvh, order) = if prims.is_empty() {
+            (None, Vec::new())
+        } else {
+            let bvh = build_cwbvh(
+                &bounds,
+                BvhBuildParams::medium_build(),
+                &mut Duration::default(),
+            );
+            let order = bvh.primitive_indices.clone();
+            (Some(bvh), order)
+        };
+        // Reorder once so the traversal's ids index `prims` directly.
+        let mut slots: Vec<Option<Prim>> = prims.into_iter().map(Some).collect();
+        let prims = order
+            .iter()
+            .map(|&i| slots[i as usize].take().expect("each id once"))
+            .collect();
+        Accel {
+            bvh,
+            prims,
+            order,
+            scale,
+            inv_scale: 1.0 / scale,
+            bounds_min: wmin,
+            bounds_max: wmax,
+        }
+    }
+
+    /// True when there is no geometry at all (rays can skip traversal).
+    pub fn is_empty(&self) -> bool {
+        self.bvh.is_none()
+    }
+
+    #[inline(always)]
+    fn intersect_prim(prim: &Prim, ray: &BvhRay, t_max: f32) -> (f32, f32, f32) {
+        match prim {
+            Prim::Tri { v0, e1, e2, cull } => {
+                intersect_triangle(ray.origin, ray.direction, t_max, *v0, *e1, *e2, *cull)
+                    .unwrap_or((f32::INFINITY, 0.0, 0.0))
+            }
+            Prim::Sphere {
+                object_from_bvh,
+                cull_sign,
+            } => (
+                intersect_sphere(
+                    ray.origin,
+                    ray.direction,
+                    t_max,
+                    object_from_bvh,
+                    *cull_sign,
+                )
+                .unwrap_or(f32::INFINITY),
+                0.0,
+                0.0,
+            ),
+        }
+    }
+
+    /// The closest hit along o + t d (d unit) with t < t_max (metres).
+    #[inline]
+    pub fn closest(&self, o: Vec3, d: Vec3, t_max: f32) -> Option<Hit> {
+        let bvh = self.bvh.as_ref()?;
+        let ray = BvhRay::new(
+            Vec3A::from(o * self.scale),
+            Vec3A::from(d),
+            0.0,
+            t_max * self.scale,
+        );
+        let mut hit = RayHit::none();
+        let mut bary = (0.0, 0.0);
+        let found = bvh.ray_traverse(ray, &mut hit, |r, id| {
+            let (t, b1, b2) = Self::intersect_prim(&self.prims[id], r, r.tmax);
+            if t < r.tmax {
+                bary = (b1, b2);
+            }
+            t
+        });
+        // `bary` belongs to the last accepted candidate, which is the closest one: the
+        // traversal only accepts t below the current tmax.
+        found.then(|| Hit {
+            t: hit.t * self.inv_scale,
+            prim: self.order[hit.primitive_id as usize],
+            b1: bary.0,
+            b2: bary.1,
+        })
+    }
+
+    /// True when something blocks o + t d for 0 < t < t_max (metres; may be infinite).
+    #[inline]
+    pub fn occluded(&self, o: Vec3, d: Vec3, t_max: f32) -> bool {
+        let Some(bvh) = self.bvh.as_ref() else {
+            return false;
+        };
+        let ray = BvhRay::new(
+            Vec3A::from(o * self.scale),
+            Vec3A::from(d),
+            0.0,
+            t_max * self.scale,
+        );
+        !bvh.ray_traverse_miss(ray, |r, id| {
+            Self::intersect_prim(&self.prims[id], r, r.tmax).0
+        })
+    }
+
+    /// The bare obvhs rates for benchmarking: closest-hit traversal with obvhs's own
+    /// triangle test on the same BVH (spheres use ours), returning hit count.
+    pub fn bare_closest_count(&self, rays: &[(Vec3, Vec3, f32)]) -> usize {
+        let Some(bvh) = self.bvh.as_ref() else {
+            return 0;
+        };
+        let mut hits = 0;
+        for &(o, d, t_max) in rays {
+            let ray = BvhRay::new(
+                Vec3A::from(o * self.scale),
+                Vec3A::from(d),
+                0.0,
+                t_max * self.scale,
+            );
+            let mut hit = RayHit::none();
+            if bvh.ray_traverse(ray, &mut hit, |r, id| {
+                Self::intersect_prim(&self.prims[id], r, r.tmax).0
+            }) {
+                hits += 1;
+            }
+        }
+        hits
+    }
+}

@@ -1,0 +1,7 @@
+//! Integrators: per sample, radiance (and first-hit AOVs) as a pure function of
+//! (scene, plan, pixel, sample index).
+
+pub mod path;
+pub mod surface;
+
+pub use surface::SurfacePoint;

@@ -1,0 +1,91 @@
+//! The first thing a ray hits, resolved for shading: point, normals turned towards the
+//! arriving ray (two-sided shading), material, and a robust way to leave the surface.
+
+use glam::Vec3;
+
+use crate::geometry::{Ray, offset_origin};
+use crate::scene::Scene;
+
+/// A shading point on a surface.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePoint {
+    pub p: Vec3,
+    /// Rounding error bound of p, per axis.
+    pub p_err: Vec3,
+    /// Geometric normal, unit, on the side the ray came from.
+    pub ng: Vec3,
+    /// Shading normal, unit, in the same hemisphere as ng.
+    pub ns: Vec3,
+    pub material: u32,
+    /// Distance from the ray origin.
+    pub t: f32,
+}
+
+impl SurfacePoint {
+    /// The closest surface along the ray before t_max, if any.
+    #[inline]
+    pub fn find(scene: &Scene, ray: &Ray, t_max: f32) -> Option<SurfacePoint> {
+        let hit = scene.accel.closest(ray.o, ray.d, t_max)?;
+        let n_tris = scene.triangles.len() as u32;
+        let (p, p_err, ng, ns, material) = if hit.prim < n_tris {
+            let tri = &scene.triangles[hit.prim as usize];
+            let (p, err) = tri.point(hit.b1, hit.b2);
+            let ng = tri.ng_raw().normalize();
+            let ns = tri.shading_normal(hit.b1, hit.b2, ng);
+            (p, err, ng, ns, tri.material)
+        } else {
+            let s = &scene.spheres[(hit.prim - n_tris) as usize];
+            let (p, n, err) = s.surface(ray.o, ray.d, hit.t);
+            (p, err, n, n, s.material)
+        };
+        // Two-sided: both normals face the arriving ray.
+        let (ng, mut ns) = if ng.dot(ray.d) > 0.0 {
+            (-ng, -ns)
+        } else {
+            (ng, ns)
+        };
+        if ns.dot(ng) < 0.0 {
+            ns = (ns - 2.0 * ns.dot(ng) * ng).normalize_or(ng);
+        }
+        Some(SurfacePoint {
+            p,
+            p_err,
+            ng,
+            ns,
+            material,
+            t: hit.t,
+        })
+    }
+
+    /// The origin for a ray leaving towards w.
+    #[inline]
+    pub fn origin_towards(&self, w: Vec3) -> Vec3 {
+        offset_origin(self.p, self.p_err, self.ng, w)
+    }
+
+    /// A ray leaving towards w.
+    #[inline]
+    pub fn spawn(&self, w: Vec3) -> Ray {
+        Ray::new(self.origin_towards(w), w)
+    }
+
+    /// True when nothing blocks the segment to point q.
+    #[inline]
+    pub fn sees_point(&self, scene: &Scene, q: Vec3) -> bool {
+        let o = self.origin_towards(q - self.p);
+        let v = q - o;
+        let dist = v.length();
+        if !(dist > 0.0) {
+            return true;
+        }
+        !scene.accel.occluded(o, v / dist, dist * (1.0 - 1e-5))
+    }
+
+    /// True when nothing blocks the direction w out to infinity.
+    #[inline]
+    pub fn sees_direction(&self, scene: &Scene, w: Vec3) -> bool {
+        !scene
+            .accel
+            .occluded(self.origin_towards(w), w, f32::INFINITY)
+    }
+}

@@ -1,0 +1,6 @@
+//! Small numeric pieces shared by everything: counter-based random numbers, warps with their
+//! pdfs, and orthonormal frames.
+
+pub mod frame;
+pub mod rng;
+pub mod sampling;

@@ -1,0 +1,213 @@
+//! The render driver: passes of samples over the whole film, rows in parallel.
+//!
+//! Each pixel's samples are taken in index order by one thread, and every random number is
+//! a function of (seed, pixel, sample, dimension), so the film is bit-identical for any
+//! thread count, and a sample range rendered alone is exactly that part of the full render.
+//! Passes double in size (1, 1, 2, 4, ... samples per pixel) so that a time limit or an
+//! interruption stops with every pixel at about the same count.
+
+use std::ops::Range;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use crate::film::Film;
+use crate::integrator::SurfacePoint;
+use crate::integrator::path::{self, Counters, PathSettings};
+use crate::light::LineSampling;
+use crate::math::rng::SampleRng;
+use crate::scene::Scene;
+use crate::scene::desc::LineSamplingChoice;
+
+/// How to run a render.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    /// Worker threads (None: all cores).
+    pub threads: Option<usize>,
+    /// The sample indices of every pixel to take.
+    pub samples: Range<u64>,
+    /// Show a progress bar on stderr (only when stderr is a terminal).
+    pub progress: bool,
+    /// Stop after this much time, between passes.
+    pub time_limit: Option<Duration>,
+}
+
+/// First-hit AOVs of the pixel-centre ray.
+#[derive(Clone, Debug, Default)]
+pub struct Aovs {
+    pub albedo: Vec<[f32; 3]>,
+    pub normal: Vec<[f32; 3]>,
+    /// Distance from the eye to the first hit, +inf if none.
+    pub depth: Vec<f32>,
+}
+
+/// What a render measured.
+#[derive(Clone, Debug, Default)]
+pub struct RenderStats {
+    pub seconds: f64,
+    pub closest_rays: u64,
+    pub shadow_rays: u64,
+    /// Samples taken per pixel (the last sample index taken is samples.start + this - 1).
+    pub spp_done: u64,
+    /// Whether the render stopped early (time limit or interruption).
+    pub stopped_early: bool,
+}
+
+impl RenderStats {
+    pub fn rays(&self) -> u64 {
+        self.closest_rays + self.shadow_rays
+    }
+}
+
+/// A finished render.
+#[derive(Clone, Debug)]
+pub struct RenderResult {
+    pub film: Film,
+    pub aovs: Aovs,
+    pub stats: RenderStats,
+}
+
+/// The integrator settings a scene's [render] keys choose.
+pub fn path_settings(scene: &Scene) -> PathSettings {
+    PathSettings {
+        max_depth: scene.render.max_depth,
+        line_sampling: match scene.render.line_sampling {
+            LineSamplingChoice::Uniform => LineSampling::Uniform,
+            LineSamplingChoice::SolidAngle | LineSamplingChoice::Auto => LineSampling::SolidAngle,
+        },
+        rr_start: 3,
+    }
+}
+
+/// One sample of one pixel: the camera ray through a jittered point (the centre when the
+/// scene asks for one sample per pixel) and its radiance.
+#[inline]
+pub fn sample_pixel(
+    scene: &Scene,
+    settings: &PathSettings,
+    x: usize,
+    y: usize,
+    sample: u64,
+    c: &mut Counters,
+) -> [f64; 3] {
+    let (w, h) = (scene.render.width, scene.render.height);
+    let pixel = (y * w as usize + x) as u64;
+    let mut rng = SampleRng::new(scene.render.seed, pixel, sample);
+    let (u, v) = if scene.render.spp == 1 {
+        (0.5, 0.5)
+    } else {
+        (rng.f64(), rng.f64())
+    };
+    let ray = scene.camera.ray(x as f64 + u, y as f64 + v, w, h);
+    let l = path::radiance(scene, settings, ray, &mut rng, c);
+    [f64::from(l.x), f64::from(l.y), f64::from(l.z)]
+}
+
+fn aovs(scene: &Scene) -> Aovs {
+    let (w, h) = (scene.render.width as usize, scene.render.height as usize);
+    let per_pixel: Vec<([f32; 3], [f32; 3], f32)> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let ray = scene.camera.ray(
+                (i % w) as f64 + 0.5,
+                (i / w) as f64 + 0.5,
+                w as u32,
+                h as u32,
+            );
+            match SurfacePoint::find(scene, &ray, f32::INFINITY) {
+                Some(sp) => (
+                    scene.materials[sp.material as usize].albedo.to_array(),
+                    sp.ns.to_array(),
+                    sp.t,
+                ),
+                None => ([0.0; 3], [0.0; 3], f32::INFINITY),
+            }
+        })
+        .collect();
+    Aovs {
+        albedo: per_pixel.iter().map(|p| p.0).collect(),
+        normal: per_pixel.iter().map(|p| p.1).collect(),
+        depth: per_pixel.iter().map(|p| p.2).collect(),
+    }
+}
+
+/// Renders the scene's film over the given sample range.
+pub fn render(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> RenderResult {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()
+        .expect("a thread pool");
+    pool.install(|| render_in_pool(scene, opts, interrupted))
+}
+
+fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> RenderResult {
+    let start = Instant::now();
+    let (w, h) = (scene.render.width as usize, scene.render.height as usize);
+    let settings = path_settings(scene);
+    let mut film = Film::new(w, h);
+    let total = opts.samples.end.saturating_sub(opts.samples.start);
+
+    let bar = if opts.progress {
+        let b = ProgressBar::new(total * (w * h) as u64);
+        b.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} eta {eta}")
+                .expect("a valid template"),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+
+    let closest = AtomicU64::new(0);
+    let shadow = AtomicU64::new(0);
+    let mut done = 0u64;
+    let mut pass = 1u64;
+    let mut stopped_early = false;
+    while done < total {
+        let n = pass.min(total - done);
+        let first = opts.samples.start + done;
+        film.pixels
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(y, row)| {
+                let mut c = Counters::default();
+                for (x, px) in row.iter_mut().enumerate() {
+                    for s in first..first + n {
+                        px.add(sample_pixel(scene, &settings, x, y, s, &mut c));
+                    }
+                }
+                closest.fetch_add(c.closest, Ordering::Relaxed);
+                shadow.fetch_add(c.shadow, Ordering::Relaxed);
+                bar.inc(n * w as u64);
+            });
+        done += n;
+        pass = (pass * 2).min(16).max(if done == 1 { 1 } else { 2 });
+        let secs = start.elapsed().as_secs_f64();
+        let rays = closest.load(Ordering::Relaxed) + shadow.load(Ordering::Relaxed);
+        bar.set_message(format!(
+            "{done}/{total} spp, {:.2} Mrays/s",
+            rays as f64 / secs / 1e6
+        ));
+        if interrupted.load(Ordering::Relaxed)
+            || opts.time_limit.is_some_and(|t| start.elapsed() >= t)
+        {
+            stopped_early = done < total;
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    let aovs = aovs(scene);
+    RenderResult {
+        film,
+        aovs,
+        stats: RenderStats {
+            seconds: start.elapsed().as_secs_f64(),
+            closest_rays: closest.into_inner(),
+            shadow_rays: shadow.into_inner(),
+            spp_done: done,
+            stopped_early,
+        },
+    }
+}

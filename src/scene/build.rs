@@ -1,0 +1,267 @@
+//! From a validated description to the scene the integrators see: materials resolved by
+//! name, objects turned into triangles and spheres in world space, the BVH built, lights
+//! converted (a line light with a == b is exactly a point light), the camera made.
+
+use std::path::PathBuf;
+
+use glam::{Affine3A, Vec3};
+
+use super::SceneError;
+use super::builtin::{EMBEDDED_FILES, SHOWCASE_NAME};
+use super::desc::{
+    CameraDesc, LightDesc, MediumDesc, RasterDesc, RenderDesc, SceneDesc, ShapeDesc,
+};
+use super::mesh;
+use crate::camera::Camera;
+use crate::geometry::{Accel, SphereInstance, Triangle};
+use crate::light::{Light, LineLight, PointLight, SpotLight};
+use crate::material::Material;
+
+/// A scene ready to render.
+pub struct Scene {
+    pub render: RenderDesc,
+    pub camera_desc: CameraDesc,
+    pub camera: Camera,
+    /// Uniform radiance from every unblocked direction.
+    pub environment: Vec3,
+    pub materials: Vec<Material>,
+    pub triangles: Vec<Triangle>,
+    pub spheres: Vec<SphereInstance>,
+    pub accel: Accel,
+    pub lights: Vec<Light>,
+    pub medium: Option<MediumDesc>,
+    pub raster: RasterDesc,
+    /// The scene file as the user named it, and its content hash.
+    pub file: PathBuf,
+    pub hash: String,
+    /// Notes for the user (e.g. an OBJ without MTL got the default material).
+    pub notes: Vec<String>,
+}
+
+/// The albedo an OBJ object gets with neither `material` nor an MTL Kd.
+const DEFAULT_ALBEDO: f32 = 0.5;
+
+impl Scene {
+    /// Loads and builds a scene file.
+    pub fn load(path: &std::path::Path) -> Result<Scene, SceneError> {
+        Scene::build(&SceneDesc::load(path)?)
+    }
+
+    /// Builds a described scene (after any command-line overrides of `desc.render`).
+    pub fn build(desc: &SceneDesc) -> Result<Scene, SceneError> {
+        let mut notes = Vec::new();
+        if let Some(m) = &desc.medium {
+            let _ = m;
+            return Err(desc.error_at(0, "[medium] is not supported yet: participating media arrive with the media issue; remove [medium] to render the surfaces"));
+        }
+        if desc.render.integrator == super::desc::IntegratorKind::Raster {
+            return Err(desc.error_at(0, "integrator = \"raster\" is not supported yet: the rasterizer's model arrives with its own issue; use \"path\""));
+        }
+
+        let mut materials: Vec<Material> = desc
+            .materials
+            .iter()
+            .map(|m| Material {
+                albedo: m.albedo.as_vec3(),
+                specular: m.specular as f32,
+                shininess: m.shininess as f32,
+            })
+            .collect();
+        let material_index = |name: &super::toml_reader::At<String>,
+                              ctx: &str|
+         -> Result<u32, SceneError> {
+            desc.materials
+                .iter()
+                .position(|m| m.name == name.value)
+                .map(|i| i as u32)
+                .ok_or_else(|| {
+                    let names: Vec<&str> = desc.materials.iter().map(|m| m.name.as_str()).collect();
+                    let hint = super::toml_reader::closest(&name.value, &names)
+                        .map(|c| format!("; did you mean `{c}`?"))
+                        .unwrap_or_else(|| {
+                            format!(
+                                "; defined materials: {}",
+                                if names.is_empty() {
+                                    "none".to_string()
+                                } else {
+                                    names.join(", ")
+                                }
+                            )
+                        });
+                    desc.error_at(
+                        name.offset,
+                        format!(
+                            "key `material` in {ctx}: no [[material]] is named `{}`{hint}",
+                            name.value
+                        ),
+                    )
+                })
+        };
+
+        let mut triangles = Vec::new();
+        let mut spheres = Vec::new();
+        for o in &desc.objects {
+            let m = mesh::object_transform(o.scale, o.rotate, o.translate);
+            let named = o
+                .material
+                .as_ref()
+                .map(|n| material_index(n, &o.context))
+                .transpose()?;
+            let default_material = |materials: &mut Vec<Material>| {
+                materials.push(Material {
+                    albedo: Vec3::splat(DEFAULT_ALBEDO),
+                    specular: 0.0,
+                    shininess: 0.0,
+                });
+                (materials.len() - 1) as u32
+            };
+            match &o.shape {
+                ShapeDesc::Plane | ShapeDesc::Cube => {
+                    let mat = named.unwrap_or_else(|| default_material(&mut materials));
+                    let tris = if matches!(o.shape, ShapeDesc::Plane) {
+                        mesh::plane()
+                    } else {
+                        mesh::cube()
+                    };
+                    triangles.extend(mesh::shape_triangles(&tris, &m, mat, o.cull_back_faces));
+                }
+                ShapeDesc::Sphere => {
+                    let mat = named.unwrap_or_else(|| default_material(&mut materials));
+                    let w = Affine3A::from_mat4(glam::DMat4::from(m).as_mat4());
+                    spheres.push(SphereInstance {
+                        world_from_object: w,
+                        object_from_world: w.inverse(),
+                        material: mat,
+                        cull_back_faces: o.cull_back_faces,
+                    });
+                }
+                ShapeDesc::Mesh { path } => {
+                    let obj = read_obj(desc, path).map_err(|e| {
+                        desc.error_at(
+                            o.shape_offset,
+                            format!("key `mesh` in {}: {}: {e}", o.context, path.display()),
+                        )
+                    })?;
+                    if obj.tris.is_empty() {
+                        return Err(desc.error_at(o.shape_offset, format!("key `mesh` in {}: {} has no faces: an object needs at least one triangle", o.context, path.display())));
+                    }
+                    let base = materials.len() as u32;
+                    materials.extend(obj.mtl_albedo.iter().map(|&a| Material {
+                        albedo: a,
+                        specular: 0.0,
+                        shininess: 0.0,
+                    }));
+                    let fallback = match named {
+                        Some(i) => i,
+                        None => {
+                            let uses_mtl = obj
+                                .tris
+                                .iter()
+                                .any(|t| t.2.is_some_and(|k| k < obj.mtl_albedo.len()));
+                            if !uses_mtl {
+                                notes.push(format!(
+                                    "{} has no `material` and {} gives no MTL Kd{}: using albedo {DEFAULT_ALBEDO}",
+                                    o.context,
+                                    path.display(),
+                                    obj.mtl_error.as_ref().map(|e| format!(" ({e})")).unwrap_or_default()
+                                ));
+                            }
+                            default_material(&mut materials)
+                        }
+                    };
+                    let n_mtl = obj.mtl_albedo.len();
+                    let material_of = |k: Option<usize>| match (named, k) {
+                        (Some(i), _) => i,
+                        (None, Some(k)) if k < n_mtl => base + k as u32,
+                        _ => fallback,
+                    };
+                    triangles.extend(mesh::obj_triangles(
+                        &obj,
+                        &m,
+                        material_of,
+                        o.cull_back_faces,
+                    ));
+                }
+            }
+        }
+
+        let lights = desc.lights.iter().map(build_light).collect();
+        let accel = Accel::build(&triangles, &spheres);
+        let camera = Camera::new(&desc.camera, desc.render.width, desc.render.height);
+        Ok(Scene {
+            render: desc.render.clone(),
+            camera_desc: desc.camera.clone(),
+            camera,
+            environment: desc.environment.as_vec3(),
+            materials,
+            triangles,
+            spheres,
+            accel,
+            lights,
+            medium: desc.medium.clone(),
+            raster: desc.raster.clone(),
+            file: desc.file.clone(),
+            hash: desc.hash.clone(),
+            notes,
+        })
+    }
+
+    /// The number of scene primitives that are triangles (the rest are spheres).
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+}
+
+fn build_light(l: &LightDesc) -> Light {
+    match l {
+        LightDesc::Point {
+            position,
+            intensity,
+        } => Light::Point(PointLight {
+            position: position.as_vec3(),
+            intensity: intensity.as_vec3(),
+        }),
+        LightDesc::Spot {
+            position,
+            direction,
+            inner_angle,
+            outer_angle,
+            intensity,
+        } => Light::Spot(SpotLight {
+            position: position.as_vec3(),
+            direction: direction.as_vec3().normalize(),
+            cos_inner: inner_angle.to_radians().cos() as f32,
+            cos_outer: outer_angle.to_radians().cos() as f32,
+            intensity: intensity.as_vec3(),
+        }),
+        LightDesc::Line { a, b, intensity } => {
+            if a == b {
+                Light::Point(PointLight {
+                    position: a.as_vec3(),
+                    intensity: intensity.as_vec3(),
+                })
+            } else {
+                Light::Line(LineLight {
+                    a: a.as_vec3(),
+                    b: b.as_vec3(),
+                    intensity: intensity.as_vec3(),
+                })
+            }
+        }
+    }
+}
+
+fn read_obj(desc: &SceneDesc, path: &std::path::Path) -> Result<mesh::ObjData, String> {
+    if desc.file.as_os_str() == SHOWCASE_NAME {
+        let name = path.to_string_lossy();
+        return match EMBEDDED_FILES.iter().find(|(n, _)| *n == name) {
+            Some((_, text)) => mesh::read_obj_text(text),
+            None => Err("not one of the embedded files".into()),
+        };
+    }
+    let full = desc.dir.join(path);
+    if !full.is_file() {
+        return Err(format!("no such file (looked for {})", full.display()));
+    }
+    mesh::read_obj_file(&full)
+}
