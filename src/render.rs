@@ -53,6 +53,10 @@ pub struct RenderStats {
     pub spp_done: u64,
     /// Whether the render stopped early (time limit or interruption).
     pub stopped_early: bool,
+    /// Samples that came out NaN or infinite: counted, never accumulated.
+    pub nonfinite_samples: u64,
+    /// The first few of them as (x, y, sample index), for `render --pixel X,Y --sample N`.
+    pub nonfinite_examples: Vec<(usize, usize, u64)>,
 }
 
 impl RenderStats {
@@ -160,6 +164,8 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
         ProgressBar::hidden()
     };
 
+    let nonfinite = std::sync::Mutex::new(Vec::<(usize, usize, u64)>::new());
+    let nonfinite_count = AtomicU64::new(0);
     let closest = AtomicU64::new(0);
     let shadow = AtomicU64::new(0);
     let mut done = 0u64;
@@ -208,6 +214,31 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
             shadow_rays: shadow.into_inner(),
             spp_done: done,
             stopped_early,
+            nonfinite_samples: nonfinite_count.into_inner(),
+            nonfinite_examples: {
+                let mut v = nonfinite.into_inner().expect("no panics while held");
+                v.sort_unstable();
+                v
+            },
         },
     }
+}
+
+/// The settings two shards must share to be merged: everything that changes what a sample
+/// computes, except the sample range.
+pub fn settings_fingerprint(scene: &Scene) -> String {
+    let r = &scene.render;
+    format!(
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?}",
+        r.width,
+        r.height,
+        r.spp,
+        r.max_depth,
+        r.seed,
+        r.integrator,
+        r.transmittance,
+        r.march_step,
+        r.medium_sampling,
+        r.line_sampling
+    )
 }

@@ -1,0 +1,109 @@
+//! Helpers shared by the integration tests: scenes from TOML text, renders, z-tests.
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use verity::render::{RenderOptions, RenderResult, render};
+use verity::{Scene, SceneDesc};
+
+/// A scene from TOML text (OBJ paths relative to `dir`).
+pub fn scene_in(text: &str, dir: &Path) -> Scene {
+    let desc =
+        SceneDesc::parse(Path::new("test.toml"), dir, text).unwrap_or_else(|e| panic!("{e}"));
+    Scene::build(&desc).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn scene(text: &str) -> Scene {
+    scene_in(text, Path::new("."))
+}
+
+/// Renders every sample of the scene's spp, quietly.
+pub fn run(scene: &Scene, threads: Option<usize>) -> RenderResult {
+    let opts = RenderOptions {
+        threads,
+        samples: 0..u64::from(scene.render.spp),
+        progress: false,
+        time_limit: None,
+    };
+    render(scene, &opts, &AtomicBool::new(false))
+}
+
+/// The average of f over the footprint of pixel (x, y) by an n x n midpoint rule, and the
+/// variance of f over the footprint (of channel 0): what one jittered sample varies by when
+/// the shading itself is deterministic.
+pub fn footprint(
+    n: usize,
+    x: usize,
+    y: usize,
+    f: impl Fn(f64, f64) -> [f64; 3],
+) -> ([f64; 3], f64) {
+    let mut acc = [0.0; 3];
+    let mut sq = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            let v = f(
+                x as f64 + (i as f64 + 0.5) / n as f64,
+                y as f64 + (j as f64 + 0.5) / n as f64,
+            );
+            for c in 0..3 {
+                acc[c] += v[c];
+            }
+            sq += v[0] * v[0];
+        }
+    }
+    let k = 1.0 / (n * n) as f64;
+    let mean = acc.map(|a| a * k);
+    (mean, (sq * k - mean[0] * mean[0]).max(0.0))
+}
+
+/// Per-pixel z-scores of a render against expected values: (mean - expected) / sqrt(v),
+/// v the larger of the film's variance of the mean and `floor_var` (the oracle's own
+/// variance of one sample over the footprint divided by the count: a pixel whose few
+/// samples all missed an edge shows no variance but is not exact), and f32 rounding. Pixels with v = 0
+/// must match to `exact_tol` (relative). Returns (max |z|, mean z, count).
+pub fn z_scores(
+    r: &RenderResult,
+    expected: &[([f64; 3], f64)],
+    exact_tol: f64,
+) -> (f64, f64, usize) {
+    let (mut max_z, mut sum_z, mut n) = (0.0f64, 0.0, 0usize);
+    for (i, (p, (e, floor_var))) in r.film.pixels.iter().zip(expected).enumerate() {
+        let var = p.var_of_mean();
+        for c in 0..3 {
+            // The radiance is computed in f32: its rounding (~1e-7 relative) is a floor too.
+            let v = var[c]
+                .max(floor_var / p.n.max(1) as f64)
+                .max((1e-6 * e[c]).powi(2));
+            let d = p.mean[c] - e[c];
+            if v <= 0.0 {
+                assert!(
+                    d.abs() <= exact_tol * e[c].abs().max(1e-12),
+                    "pixel {i} channel {c}: {} vs exact {} (no variance)",
+                    p.mean[c],
+                    e[c]
+                );
+                continue;
+            }
+            let z = d / v.sqrt();
+            max_z = max_z.max(z.abs());
+            sum_z += z;
+            n += 1;
+        }
+    }
+    (max_z, if n > 0 { sum_z / n as f64 } else { 0.0 }, n)
+}
+
+/// Asserts a z-test: no pixel beyond `limit` and the mean z within 5 standard errors of 0
+/// (the z's are independent across pixels, so their mean has standard error 1/sqrt(n)).
+pub fn assert_z(label: &str, (max_z, mean_z, n): (f64, f64, usize), limit: f64) {
+    assert!(n > 0, "{label}: nothing was tested");
+    assert!(
+        max_z < limit,
+        "{label}: max |z| = {max_z:.2} over {n} values (limit {limit})"
+    );
+    assert!(
+        mean_z.abs() < 5.0 / (n as f64).sqrt(),
+        "{label}: mean z = {mean_z:.4} over {n} values: a bias"
+    );
+}
