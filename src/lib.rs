@@ -2,19 +2,21 @@
 //! analytic model evaluated on the same scene and camera.
 //!
 //! The flow (see ARCHITECTURE.md): `scene` reads and validates a TOML file into a [`Scene`];
-//! `render` drives an integrator over the film; `image` writes EXR and PNG.
+//! `render` drives an integrator over the film; `output` and `image` write EXR and PNG;
+//! `compare` measures one image against another.
 
 #![forbid(unsafe_code)]
-#![warn(missing_debug_implementations)]
-#![allow(missing_debug_implementations)]
 
 pub mod camera;
+pub mod compare;
 pub mod film;
 pub mod geometry;
+pub mod image;
 pub mod integrator;
 pub mod light;
 pub mod material;
 pub mod math;
+pub mod output;
 pub mod render;
 pub mod scene;
 

@@ -1,0 +1,75 @@
+//! Malformed scenes: each one exits non-zero without panicking, names the file, the line
+//! and the key (and the closest right value where there is one), and leaves no output.
+//! Each file in tests/bad_scenes/ says what its error must name in an `# expect:` line.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn verity() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_verity"))
+}
+
+/// Runs `verity render SCENE -o DIR/out` and returns (exit code, stderr), asserting that
+/// nothing was written and nothing panicked.
+fn render_fails(scene: &Path) -> (i32, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = verity().arg("render").arg(scene).arg("-o").arg(dir.path().join("out")).arg("--quiet").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success(), "{}: rendered although it is malformed", scene.display());
+    assert!(!stderr.contains("panicked"), "{}: panicked:\n{stderr}", scene.display());
+    let left: Vec<PathBuf> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
+    assert!(left.is_empty(), "{}: left output behind: {left:?}", scene.display());
+    (out.status.code().unwrap_or(-1), stderr)
+}
+
+#[test]
+fn every_malformed_scene_is_refused_with_file_line_and_key() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_scenes");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let bytes = std::fs::read(&path).unwrap();
+        let head = String::from_utf8_lossy(&bytes);
+        let expect = head.lines().next().and_then(|l| l.strip_prefix("# expect: ")).unwrap_or_else(|| panic!("{} has no expect line", path.display()));
+        let (code, stderr) = render_fails(&path);
+        assert_eq!(code, 1, "{}: exit code {code}\n{stderr}", path.display());
+        let name = path.file_name().unwrap().to_string_lossy();
+        assert!(stderr.contains(&*name), "{name}: the message does not name the file:\n{stderr}");
+        for want in expect.split_whitespace() {
+            let (k, v) = want.split_once('=').unwrap();
+            let v = v.replace('_', " ").replace("no such mesh.obj", "no_such_mesh.obj");
+            match k {
+                "line" => assert!(stderr.contains(&format!("{name}:{v}:")), "{name}: expected line {v}:\n{stderr}"),
+                "key" | "hint" => assert!(stderr.contains(&v), "{name}: expected `{v}` in:\n{stderr}"),
+                other => panic!("{name}: unknown expectation {other}"),
+            }
+        }
+        checked += 1;
+    }
+    assert!(checked >= 15, "only {checked} malformed scenes");
+}
+
+#[test]
+fn unreadable_and_missing_scene_files_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, e) = render_fails(&dir.path().join("absent.toml"));
+    assert!(e.contains("absent.toml") && e.contains("cannot read"), "{e}");
+    let folder = dir.path().join("folder.toml");
+    std::fs::create_dir(&folder).unwrap();
+    let (_, e) = render_fails(&folder);
+    assert!(e.contains("folder.toml"), "{e}");
+}
+
+#[test]
+fn bad_flags_are_usage_errors_that_write_nothing() {
+    for args in [&["--spp", "0"][..], &["--width", "-3"], &["--threads", "0"], &["--time-limit", "nan"]] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = verity().arg("render").args(args).arg("-o").arg(dir.path().join("o")).arg("--quiet").output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && !stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{args:?} wrote output");
+    }
+}
