@@ -35,11 +35,11 @@
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
+use crate::image::ImageError;
 use crate::image::exr::read_exr;
 use crate::image::heatmap::write_heatmap;
 use crate::image::metrics::{self, Crop, Metrics, MetricsError};
 use crate::image::png::{self, Encoding, read_png_image};
-use crate::image::ImageError;
 
 /// Exit code: compared, no threshold exceeded.
 pub const EXIT_PASS: i32 = 0;
@@ -194,7 +194,9 @@ pub struct Prepared {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CompareError {
     /// The images differ in size.
-    #[error("{test} is {test_width}x{test_height} but {reference} is {reference_width}x{reference_height}")]
+    #[error(
+        "{test} is {test_width}x{test_height} but {reference} is {reference_width}x{reference_height}"
+    )]
     SizeMismatch {
         /// Name of the test image.
         test: String,
@@ -424,9 +426,7 @@ impl std::str::FromStr for Threshold {
         let limit = match value.trim().parse::<f64>() {
             Ok(limit) if !limit.is_nan() => limit,
             _ => {
-                return Err(format!(
-                    "--fail-above `{s}`: `{value}` is not a number"
-                ));
+                return Err(format!("--fail-above `{s}`: `{value}` is not a number"));
             }
         };
         Ok(Self { metric, limit })
@@ -467,7 +467,10 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
         .map_err(usage)?;
     let crop = match &args.crop {
         None => None,
-        Some(s) => Some(s.parse::<Crop>().map_err(|e| usage(format!("--crop: {e}")))?),
+        Some(s) => Some(
+            s.parse::<Crop>()
+                .map_err(|e| usage(format!("--crop: {e}")))?,
+        ),
     };
     let options = CompareOptions {
         encoding,
@@ -497,8 +500,14 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
     if let Some(heatmap) = &args.heatmap {
         let errors = metrics::per_pixel_error(&prepared.test, &prepared.reference, w, h, crop)
             .map_err(measure)?;
-        let scale = write_heatmap(heatmap, m.region.width, m.region.height, &errors, "mean abs error")
-            .map_err(unreadable)?;
+        let scale = write_heatmap(
+            heatmap,
+            m.region.width,
+            m.region.height,
+            &errors,
+            "mean abs error",
+        )
+        .map_err(unreadable)?;
         notes.push(format!(
             "wrote heatmap {} (mean abs error {} .. {})",
             heatmap.display(),
@@ -508,10 +517,8 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
     }
 
     // Report.
-    let outcomes: Vec<(Threshold, bool)> = thresholds
-        .iter()
-        .map(|t| (*t, t.exceeded(&m)))
-        .collect();
+    let outcomes: Vec<(Threshold, bool)> =
+        thresholds.iter().map(|t| (*t, t.exceeded(&m))).collect();
     let report = if args.json {
         json_report(&test, &reference, &notes, &m, &outcomes)
     } else {
@@ -524,7 +531,14 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
     let failed: Vec<String> = outcomes
         .iter()
         .filter(|(_, exceeded)| *exceeded)
-        .map(|(t, _)| format!("{} = {} exceeds {}", t.metric.name(), t.metric.value(&m), t.limit))
+        .map(|(t, _)| {
+            format!(
+                "{} = {} exceeds {}",
+                t.metric.name(),
+                t.metric.value(&m),
+                t.limit
+            )
+        })
         .collect();
     if failed.is_empty() {
         Ok(EXIT_PASS)
@@ -583,8 +597,14 @@ fn text_report(
         format!("  PSNR       {} dB", number(m.psnr)),
         format!("  max abs    {}", number(m.max_abs_error)),
         format!("  p99 abs    {}", number(m.p99_abs_error)),
-        format!("  NaN        test {}, reference {}", m.test_nan, m.reference_nan),
-        format!("  Inf        test {}, reference {}", m.test_inf, m.reference_inf),
+        format!(
+            "  NaN        test {}, reference {}",
+            m.test_nan, m.reference_nan
+        ),
+        format!(
+            "  Inf        test {}, reference {}",
+            m.test_inf, m.reference_inf
+        ),
     ];
     if !outcomes.is_empty() {
         lines.push(String::new());
@@ -715,12 +735,19 @@ mod tests {
         assert!((p.reference[0][0] - 0.25f32.powf(1.0 / 2.2)).abs() < 1e-6);
         assert_eq!(p.reference[0][1], 1.0);
         assert!(p.reference[0][2].is_nan(), "NaN must survive to be counted");
-        assert!(p.notes.join("; ").contains("encoded ref.exr with gamma 2.2"));
+        assert!(
+            p.notes
+                .join("; ")
+                .contains("encoded ref.exr with gamma 2.2")
+        );
     }
 
     #[test]
     fn clipping_keeps_nonfinite_values() {
-        let clipped = clip(&[[-1.0, 0.5, 2.0], [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]]);
+        let clipped = clip(&[
+            [-1.0, 0.5, 2.0],
+            [f32::NAN, f32::INFINITY, f32::NEG_INFINITY],
+        ]);
         assert_eq!(clipped[0], [0.0, 0.5, 1.0]);
         assert!(clipped[1][0].is_nan());
         assert_eq!(clipped[1][1], f32::INFINITY);
@@ -733,19 +760,36 @@ mod tests {
         let reference = input("b.exr", InputKind::Exr, vec![[0.0; 3]; 3]);
         let err = prepare(&test, &reference, &CompareOptions::default()).unwrap_err();
         let message = err.to_string();
-        assert!(message.contains("a.png is 2x1") && message.contains("b.exr is 3x1"), "{message}");
+        assert!(
+            message.contains("a.png is 2x1") && message.contains("b.exr is 3x1"),
+            "{message}"
+        );
     }
 
     #[test]
     fn thresholds_parse_and_judge() {
         let t: Threshold = "RMSE=0.5".parse().unwrap();
-        assert_eq!(t, Threshold { metric: ThresholdMetric::Rmse, limit: 0.5 });
-        assert_eq!("p99=1e-3".parse::<Threshold>().unwrap().metric, ThresholdMetric::P99AbsError);
-        assert_eq!("rel-mse=1".parse::<Threshold>().unwrap().metric, ThresholdMetric::RelMse);
+        assert_eq!(
+            t,
+            Threshold {
+                metric: ThresholdMetric::Rmse,
+                limit: 0.5
+            }
+        );
+        assert_eq!(
+            "p99=1e-3".parse::<Threshold>().unwrap().metric,
+            ThresholdMetric::P99AbsError
+        );
+        assert_eq!(
+            "rel-mse=1".parse::<Threshold>().unwrap().metric,
+            ThresholdMetric::RelMse
+        );
         for name in THRESHOLD_METRICS {
             assert!(format!("{name}=1").parse::<Threshold>().is_ok(), "{name}");
         }
-        for bad in ["rmse", "rmse=", "rmse=abc", "rmse=nan", "psnr=30", "bogus=1"] {
+        for bad in [
+            "rmse", "rmse=", "rmse=abc", "rmse=nan", "psnr=30", "bogus=1",
+        ] {
             assert!(bad.parse::<Threshold>().is_err(), "{bad}");
         }
 
@@ -767,7 +811,10 @@ mod tests {
 
         let text = text_report(&test, &reference, &p.notes, &m, &outcomes);
         assert!(text.contains("decoded shot.png with gamma 2.2"), "{text}");
-        assert!(text.contains("RMSE") && text.contains("FAIL rmse"), "{text}");
+        assert!(
+            text.contains("RMSE") && text.contains("FAIL rmse"),
+            "{text}"
+        );
 
         let json = json_report(&test, &reference, &p.notes, &m, &outcomes);
         let value: serde_json::Value = serde_json::from_str(&json).unwrap();

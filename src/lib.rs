@@ -6,6 +6,10 @@
 //! `compare` measures one image against another.
 
 #![forbid(unsafe_code)]
+// `!(x > 0.0)` is how this code says "not positive, or NaN": deliberate, everywhere.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Per-channel loops over [f64; 3] read better indexed.
+#![allow(clippy::needless_range_loop)]
 
 pub mod camera;
 pub mod compare;

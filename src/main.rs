@@ -1,4 +1,5 @@
 //! The `verity` command line: render, compare (and, as they arrive, validate, bench, merge).
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -13,7 +14,11 @@ use verity::scene::builtin;
 use verity::{Scene, SceneDesc};
 
 #[derive(Parser, Debug)]
-#[command(name = "verity", version, about = "A path-traced reference renderer for fog and lights, with the rasterizer's analytic model beside it")]
+#[command(
+    name = "verity",
+    version,
+    about = "A path-traced reference renderer for fog and lights, with the rasterizer's analytic model beside it"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -91,7 +96,9 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
         bail!("--threads must be at least 1");
     }
     let time_limit = match a.time_limit {
-        Some(t) if !(t > 0.0 && t.is_finite()) => bail!("--time-limit must be a positive number of seconds, not {t}"),
+        Some(t) if !(t > 0.0 && t.is_finite()) => {
+            bail!("--time-limit must be a positive number of seconds, not {t}")
+        }
         t => t.map(Duration::from_secs_f64),
     };
     let scene = Scene::build(&desc)?;
@@ -118,7 +125,12 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
     let image = verity::output::to_image(&scene, &result, opts.samples.start);
     let (exr, png) = verity::output::write_outputs(&image, verity::output::encoding(&scene), &out)?;
     if result.stats.nonfinite_samples > 0 {
-        let ex: Vec<String> = result.stats.nonfinite_examples.iter().map(|(x, y, s)| format!("pixel {x},{y} sample {s}")).collect();
+        let ex: Vec<String> = result
+            .stats
+            .nonfinite_examples
+            .iter()
+            .map(|(x, y, s)| format!("pixel {x},{y} sample {s}"))
+            .collect();
         eprintln!(
             "warning: {} samples were NaN or infinite and were left out (not blacked out); first: {}",
             result.stats.nonfinite_samples,
@@ -134,7 +146,11 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             scene.render.width,
             scene.render.height,
             s.spp_done,
-            if s.stopped_early { " (stopped early)" } else { "" },
+            if s.stopped_early {
+                " (stopped early)"
+            } else {
+                ""
+            },
             s.seconds,
             s.rays() as f64 / s.seconds / 1e6
         );

@@ -14,7 +14,11 @@ use crate::scene::desc::{GammaDesc, IntegratorKind};
 /// The EXR and PNG paths of an output name: `OUT`, `OUT.exr` or `OUT.png` all give
 /// (OUT.exr, OUT.png).
 pub fn output_paths(out: &Path) -> (PathBuf, PathBuf) {
-    let base = match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase) {
+    let base = match out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+    {
         Some(e) if e == "exr" || e == "png" => out.with_extension(""),
         _ => out.to_path_buf(),
     };
@@ -55,11 +59,20 @@ pub fn to_image(scene: &Scene, r: &RenderResult, sample_start: u64) -> RenderIma
         nonfinite_samples: r.stats.nonfinite_samples,
         ..Default::default()
     };
-    meta.extra.insert("verity.width".into(), scene.render.width.to_string());
-    meta.extra.insert("verity.height".into(), scene.render.height.to_string());
-    meta.extra.insert("verity.max_depth".into(), scene.render.max_depth.to_string());
-    meta.extra.insert("verity.rays".into(), r.stats.rays().to_string());
-    meta.extra.insert("verity.settings".into(), crate::render::settings_fingerprint(scene));
+    meta.extra
+        .insert("verity.width".into(), scene.render.width.to_string());
+    meta.extra
+        .insert("verity.height".into(), scene.render.height.to_string());
+    meta.extra.insert(
+        "verity.max_depth".into(),
+        scene.render.max_depth.to_string(),
+    );
+    meta.extra
+        .insert("verity.rays".into(), r.stats.rays().to_string());
+    meta.extra.insert(
+        "verity.settings".into(),
+        crate::render::settings_fingerprint(scene),
+    );
     RenderImage {
         width: r.film.width,
         height: r.film.height,
@@ -74,7 +87,11 @@ pub fn to_image(scene: &Scene, r: &RenderResult, sample_start: u64) -> RenderIma
 }
 
 /// Writes OUT.exr and OUT.png; on failure neither is left behind.
-pub fn write_outputs(image: &RenderImage, encoding: Encoding, out: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
+pub fn write_outputs(
+    image: &RenderImage,
+    encoding: Encoding,
+    out: &Path,
+) -> anyhow::Result<(PathBuf, PathBuf)> {
     let (exr_path, png_path) = output_paths(out);
     exr::write_exr(&exr_path, image)?;
     if let Err(e) = png::write_png(&png_path, image.width, image.height, &image.color, encoding) {
@@ -92,7 +109,11 @@ mod tests {
     fn output_names_accept_either_extension() {
         for o in ["out", "out.exr", "out.png", "out.EXR"] {
             let (e, p) = output_paths(Path::new(o));
-            assert_eq!((e.to_str().unwrap(), p.to_str().unwrap()), ("out.exr", "out.png"), "{o}");
+            assert_eq!(
+                (e.to_str().unwrap(), p.to_str().unwrap()),
+                ("out.exr", "out.png"),
+                "{o}"
+            );
         }
         let (e, _) = output_paths(Path::new("dir/a.b"));
         assert_eq!(e, PathBuf::from("dir/a.b.exr"));

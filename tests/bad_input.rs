@@ -1,6 +1,6 @@
 //! Malformed scenes: each one exits non-zero without panicking, names the file, the line
 //! and the key (and the closest right value where there is one), and leaves no output.
-//! Each file in tests/bad_scenes/ says what its error must name in an `# expect:` line.
+//! Each file in tests/bad_scenes/ says what its error must name in an `# expect:` line: `line=N; key=K; hint=TEXT`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -13,12 +13,34 @@ fn verity() -> Command {
 /// nothing was written and nothing panicked.
 fn render_fails(scene: &Path) -> (i32, String) {
     let dir = tempfile::tempdir().unwrap();
-    let out = verity().arg("render").arg(scene).arg("-o").arg(dir.path().join("out")).arg("--quiet").output().unwrap();
+    let out = verity()
+        .arg("render")
+        .arg(scene)
+        .arg("-o")
+        .arg(dir.path().join("out"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success(), "{}: rendered although it is malformed", scene.display());
-    assert!(!stderr.contains("panicked"), "{}: panicked:\n{stderr}", scene.display());
-    let left: Vec<PathBuf> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
-    assert!(left.is_empty(), "{}: left output behind: {left:?}", scene.display());
+    assert!(
+        !out.status.success(),
+        "{}: rendered although it is malformed",
+        scene.display()
+    );
+    assert!(
+        !stderr.contains("panicked"),
+        "{}: panicked:\n{stderr}",
+        scene.display()
+    );
+    let left: Vec<PathBuf> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert!(
+        left.is_empty(),
+        "{}: left output behind: {left:?}",
+        scene.display()
+    );
     (out.status.code().unwrap_or(-1), stderr)
 }
 
@@ -33,17 +55,28 @@ fn every_malformed_scene_is_refused_with_file_line_and_key() {
         }
         let bytes = std::fs::read(&path).unwrap();
         let head = String::from_utf8_lossy(&bytes);
-        let expect = head.lines().next().and_then(|l| l.strip_prefix("# expect: ")).unwrap_or_else(|| panic!("{} has no expect line", path.display()));
+        let expect = head
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# expect: "))
+            .unwrap_or_else(|| panic!("{} has no expect line", path.display()));
         let (code, stderr) = render_fails(&path);
         assert_eq!(code, 1, "{}: exit code {code}\n{stderr}", path.display());
         let name = path.file_name().unwrap().to_string_lossy();
-        assert!(stderr.contains(&*name), "{name}: the message does not name the file:\n{stderr}");
-        for want in expect.split_whitespace() {
+        assert!(
+            stderr.contains(&*name),
+            "{name}: the message does not name the file:\n{stderr}"
+        );
+        for want in expect.split(';').map(str::trim) {
             let (k, v) = want.split_once('=').unwrap();
-            let v = v.replace('_', " ").replace("no such mesh.obj", "no_such_mesh.obj");
             match k {
-                "line" => assert!(stderr.contains(&format!("{name}:{v}:")), "{name}: expected line {v}:\n{stderr}"),
-                "key" | "hint" => assert!(stderr.contains(&v), "{name}: expected `{v}` in:\n{stderr}"),
+                "line" => assert!(
+                    stderr.contains(&format!("{name}:{v}:")),
+                    "{name}: expected line {v}:\n{stderr}"
+                ),
+                "key" | "hint" => {
+                    assert!(stderr.contains(v), "{name}: expected `{v}` in:\n{stderr}")
+                }
                 other => panic!("{name}: unknown expectation {other}"),
             }
         }
@@ -56,7 +89,10 @@ fn every_malformed_scene_is_refused_with_file_line_and_key() {
 fn unreadable_and_missing_scene_files_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let (_, e) = render_fails(&dir.path().join("absent.toml"));
-    assert!(e.contains("absent.toml") && e.contains("cannot read"), "{e}");
+    assert!(
+        e.contains("absent.toml") && e.contains("cannot read"),
+        "{e}"
+    );
     let folder = dir.path().join("folder.toml");
     std::fs::create_dir(&folder).unwrap();
     let (_, e) = render_fails(&folder);
@@ -65,11 +101,30 @@ fn unreadable_and_missing_scene_files_are_refused() {
 
 #[test]
 fn bad_flags_are_usage_errors_that_write_nothing() {
-    for args in [&["--spp", "0"][..], &["--width", "-3"], &["--threads", "0"], &["--time-limit", "nan"]] {
+    for args in [
+        &["--spp", "0"][..],
+        &["--width", "-3"],
+        &["--threads", "0"],
+        &["--time-limit", "nan"],
+    ] {
         let dir = tempfile::tempdir().unwrap();
-        let out = verity().arg("render").args(args).arg("-o").arg(dir.path().join("o")).arg("--quiet").output().unwrap();
+        let out = verity()
+            .arg("render")
+            .args(args)
+            .arg("-o")
+            .arg(dir.path().join("o"))
+            .arg("--quiet")
+            .output()
+            .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success() && !stderr.contains("panicked"), "{args:?}: {stderr}");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{args:?} wrote output");
+        assert!(
+            !out.status.success() && !stderr.contains("panicked"),
+            "{args:?}: {stderr}"
+        );
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            0,
+            "{args:?} wrote output"
+        );
     }
 }

@@ -372,7 +372,7 @@ fn required_vec3(t: &mut Table, key: &'static str, what: &str) -> Result<At<DVec
             value: dv(value),
             offset,
         }),
-        None => Err(t.error_here(format!("{} needs key `{key}` ({what})", t.context()))),
+        None => Err(t.missing(key, format!("{} needs key `{key}` ({what})", t.context()))),
     }
 }
 
@@ -664,10 +664,10 @@ fn read_camera(mut t: Table) -> Result<CameraDesc, SceneError> {
 
 fn read_material(mut t: Table) -> Result<MaterialDesc, SceneError> {
     let Some(name) = t.string("name")? else {
-        return Err(t.error_here(format!(
-            "{} needs key `name` (objects refer to it)",
-            t.context()
-        )));
+        return Err(t.missing(
+            "name",
+            format!("{} needs key `name` (objects refer to it)", t.context()),
+        ));
     };
     let m = MaterialDesc {
         name: name.value,
@@ -762,7 +762,10 @@ fn read_object(mut t: Table) -> Result<ObjectDesc, SceneError> {
 
 fn intensity(t: &mut Table) -> Result<DVec3, SceneError> {
     if !t.has("intensity") {
-        return Err(t.error_here(format!("{} needs key `intensity` (W/sr)", t.context())));
+        return Err(t.missing(
+            "intensity",
+            format!("{} needs key `intensity` (W/sr)", t.context()),
+        ));
     }
     colour(
         t,
@@ -776,9 +779,10 @@ fn intensity(t: &mut Table) -> Result<DVec3, SceneError> {
 fn read_light(mut t: Table) -> Result<LightDesc, SceneError> {
     let context = t.context().to_string();
     let Some(kind) = t.string("kind")? else {
-        return Err(t.error_here(format!(
-            "{context} needs `kind = \"point\" | \"spot\" | \"line\"`"
-        )));
+        return Err(t.missing(
+            "kind",
+            format!("{context} needs `kind = \"point\" | \"spot\" | \"line\"`"),
+        ));
     };
     let light = match kind.value.as_str() {
         "point" => LightDesc::Point {

@@ -83,10 +83,12 @@ pub fn shape_triangles(
         .collect()
 }
 
+/// One OBJ triangle: positions, optional normals, and the MTL material index (if any).
+pub type ObjTriangle = ([DVec3; 3], Option<[DVec3; 3]>, Option<usize>);
+
 /// One OBJ file's triangles and its MTL albedos.
 pub struct ObjData {
-    /// Positions and optional normals per triangle, and the MTL material index (if any).
-    pub tris: Vec<([DVec3; 3], Option<[DVec3; 3]>, Option<usize>)>,
+    pub tris: Vec<ObjTriangle>,
     /// Kd of each MTL material, in MTL order.
     pub mtl_albedo: Vec<Vec3>,
     /// Why the MTL could not be read, if it was named and missing.
@@ -104,7 +106,7 @@ fn options() -> tobj::LoadOptions {
 
 /// Reads an OBJ file from disk (MTL files relative to it).
 pub fn read_obj_file(path: &Path) -> Result<ObjData, String> {
-    let (models, mats) = tobj::load_obj(path, &options()).map_err(|e| describe_tobj(e))?;
+    let (models, mats) = tobj::load_obj(path, &options()).map_err(describe_tobj)?;
     Ok(convert(models, mats))
 }
 

@@ -137,6 +137,24 @@ impl<'t, 'i> Table<'t, 'i> {
         self.src.error(self.offset, message)
     }
 
+    /// A required key is absent: if a key present in the table looks like a typo of it,
+    /// that is the error to report (at the typo's line); otherwise `message` at the header.
+    pub fn missing(&self, key: &str, message: impl Into<String>) -> SceneError {
+        for (k, _) in self.table.iter() {
+            let name = k.get_ref().as_ref();
+            if name != key && closest(name, &[key]).is_some() {
+                return self.src.error(
+                    k.span().start,
+                    format!(
+                        "unknown key `{name}` in {}; did you mean `{key}`?",
+                        self.context
+                    ),
+                );
+            }
+        }
+        self.error_here(message)
+    }
+
     fn entry(
         &mut self,
         key: &'static str,
