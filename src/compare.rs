@@ -35,11 +35,11 @@
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
+use crate::image::ImageError;
 use crate::image::exr::read_exr;
 use crate::image::heatmap::write_heatmap;
 use crate::image::metrics::{self, Crop, Metrics, MetricsError};
 use crate::image::png::{self, Encoding, read_png_image};
-use crate::image::ImageError;
 
 /// Exit code: compared, no threshold exceeded.
 pub const EXIT_PASS: i32 = 0;
@@ -72,7 +72,12 @@ pub struct CompareArgs {
     /// The reference image (EXR or PNG).
     pub reference: PathBuf,
     /// Display encoding of PNG images: a gamma such as 2.2, `srgb` or `linear`.
-    #[arg(long, value_name = "G|srgb", default_value = "2.2")]
+    #[arg(
+        long,
+        value_name = "G|srgb",
+        default_value = "2.2",
+        allow_hyphen_values = true
+    )]
     pub gamma: String,
     /// Compare display-encoded values (EXR sides encoded with the gamma and clipped).
     #[arg(long)]
@@ -85,10 +90,14 @@ pub struct CompareArgs {
     pub json: bool,
     /// Exit with code 1 when METRIC exceeds VALUE (repeatable). METRIC: mse, rmse,
     /// rel_mse (relmse), mae, smape, max_abs_error (max), p99_abs_error (p99), nonfinite.
-    #[arg(long = "fail-above", value_name = "METRIC=VALUE")]
+    #[arg(
+        long = "fail-above",
+        value_name = "METRIC=VALUE",
+        allow_hyphen_values = true
+    )]
     pub fail_above: Vec<String>,
     /// Compare only the rectangle X,Y,W,H (pixels, top-left corner X,Y).
-    #[arg(long, value_name = "X,Y,W,H")]
+    #[arg(long, value_name = "X,Y,W,H", allow_hyphen_values = true)]
     pub crop: Option<String>,
 }
 
@@ -194,7 +203,9 @@ pub struct Prepared {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CompareError {
     /// The images differ in size.
-    #[error("{test} is {test_width}x{test_height} but {reference} is {reference_width}x{reference_height}")]
+    #[error(
+        "{test} is {test_width}x{test_height} but {reference} is {reference_width}x{reference_height}"
+    )]
     SizeMismatch {
         /// Name of the test image.
         test: String,
@@ -420,13 +431,13 @@ impl std::str::FromStr for Threshold {
                 "--fail-above `{s}` is not METRIC=VALUE (for example rmse=0.01)"
             ));
         };
-        let metric = name.parse()?;
+        let metric = name
+            .parse::<ThresholdMetric>()
+            .map_err(|e| format!("--fail-above `{s}`: {e}"))?;
         let limit = match value.trim().parse::<f64>() {
             Ok(limit) if !limit.is_nan() => limit,
             _ => {
-                return Err(format!(
-                    "--fail-above `{s}`: `{value}` is not a number"
-                ));
+                return Err(format!("--fail-above `{s}`: `{value}` is not a number"));
             }
         };
         Ok(Self { metric, limit })
@@ -444,17 +455,30 @@ impl Threshold {
 /// Runs `verity compare` and returns its exit code (see the module table).
 /// Prints the report on stdout, errors on stderr.
 pub fn run(args: &CompareArgs) -> i32 {
-    match run_inner(args) {
-        Ok(code) => code,
-        Err((code, message)) => {
-            eprintln!("verity compare: {message}");
-            code
-        }
-    }
+    run_with_output(args, &mut std::io::stdout(), &mut std::io::stderr())
 }
 
-/// [`run`], with errors as (exit code, message).
-fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
+/// [`run`], printing the report to `out` and errors to `err`. Write errors
+/// (a closed pipe) are ignored: the exit code still tells the outcome.
+pub fn run_with_output(args: &CompareArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
+    let code = match run_inner(args, out, err) {
+        Ok(code) => code,
+        Err((code, message)) => {
+            let _ = writeln!(err, "verity compare: {message}");
+            code
+        }
+    };
+    let _ = out.flush();
+    let _ = err.flush();
+    code
+}
+
+/// [`run_with_output`], with errors as (exit code, message).
+fn run_inner(
+    args: &CompareArgs,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> Result<i32, (i32, String)> {
     let usage = |message: String| (EXIT_USAGE, message);
 
     // Arguments first: a usage error costs no file reading.
@@ -467,7 +491,10 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
         .map_err(usage)?;
     let crop = match &args.crop {
         None => None,
-        Some(s) => Some(s.parse::<Crop>().map_err(|e| usage(format!("--crop: {e}")))?),
+        Some(s) => Some(
+            s.parse::<Crop>()
+                .map_err(|e| usage(format!("--crop: {e}")))?,
+        ),
     };
     let options = CompareOptions {
         encoding,
@@ -497,8 +524,14 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
     if let Some(heatmap) = &args.heatmap {
         let errors = metrics::per_pixel_error(&prepared.test, &prepared.reference, w, h, crop)
             .map_err(measure)?;
-        let scale = write_heatmap(heatmap, m.region.width, m.region.height, &errors, "mean abs error")
-            .map_err(unreadable)?;
+        let scale = write_heatmap(
+            heatmap,
+            m.region.width,
+            m.region.height,
+            &errors,
+            "mean abs error",
+        )
+        .map_err(unreadable)?;
         notes.push(format!(
             "wrote heatmap {} (mean abs error {} .. {})",
             heatmap.display(),
@@ -508,28 +541,31 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
     }
 
     // Report.
-    let outcomes: Vec<(Threshold, bool)> = thresholds
-        .iter()
-        .map(|t| (*t, t.exceeded(&m)))
-        .collect();
+    let outcomes: Vec<(Threshold, bool)> =
+        thresholds.iter().map(|t| (*t, t.exceeded(&m))).collect();
     let report = if args.json {
         json_report(&test, &reference, &notes, &m, &outcomes)
     } else {
         text_report(&test, &reference, &notes, &m, &outcomes)
     };
-    let mut stdout = std::io::stdout().lock();
-    let _ = writeln!(stdout, "{report}");
-    let _ = stdout.flush();
+    let _ = writeln!(out, "{report}");
 
     let failed: Vec<String> = outcomes
         .iter()
         .filter(|(_, exceeded)| *exceeded)
-        .map(|(t, _)| format!("{} = {} exceeds {}", t.metric.name(), t.metric.value(&m), t.limit))
+        .map(|(t, _)| {
+            format!(
+                "{} = {} exceeds {}",
+                t.metric.name(),
+                t.metric.value(&m),
+                t.limit
+            )
+        })
         .collect();
     if failed.is_empty() {
         Ok(EXIT_PASS)
     } else {
-        eprintln!("verity compare: FAIL: {}", failed.join(", "));
+        let _ = writeln!(err, "verity compare: FAIL: {}", failed.join(", "));
         Ok(EXIT_THRESHOLD)
     }
 }
@@ -583,8 +619,14 @@ fn text_report(
         format!("  PSNR       {} dB", number(m.psnr)),
         format!("  max abs    {}", number(m.max_abs_error)),
         format!("  p99 abs    {}", number(m.p99_abs_error)),
-        format!("  NaN        test {}, reference {}", m.test_nan, m.reference_nan),
-        format!("  Inf        test {}, reference {}", m.test_inf, m.reference_inf),
+        format!(
+            "  NaN        test {}, reference {}",
+            m.test_nan, m.reference_nan
+        ),
+        format!(
+            "  Inf        test {}, reference {}",
+            m.test_inf, m.reference_inf
+        ),
     ];
     if !outcomes.is_empty() {
         lines.push(String::new());
@@ -601,6 +643,70 @@ fn text_report(
     lines.join("\n")
 }
 
+/// One input in the JSON report.
+#[derive(serde::Serialize)]
+struct JsonInput<'a> {
+    /// As given on the command line.
+    path: &'a str,
+    /// `exr` or `png`.
+    format: &'static str,
+    /// Bits per channel of a PNG; `null` for EXR.
+    bit_depth: Option<u8>,
+    /// Width in pixels.
+    width: usize,
+    /// Height in pixels.
+    height: usize,
+}
+
+impl<'a> JsonInput<'a> {
+    /// The JSON form of `image`.
+    fn of(image: &'a InputImage) -> Self {
+        let (format, bit_depth) = match image.kind {
+            InputKind::Exr => ("exr", None),
+            InputKind::Png { bit_depth } => ("png", Some(bit_depth)),
+        };
+        Self {
+            path: &image.name,
+            format,
+            bit_depth,
+            width: image.width,
+            height: image.height,
+        }
+    }
+}
+
+/// One `--fail-above` outcome in the JSON report.
+#[derive(serde::Serialize)]
+struct JsonThreshold {
+    /// Canonical metric name.
+    metric: &'static str,
+    /// The metric's value.
+    #[serde(serialize_with = "metrics::nonfinite::serialize")]
+    value: f64,
+    /// The limit it was held to.
+    #[serde(serialize_with = "metrics::nonfinite::serialize")]
+    limit: f64,
+    /// Whether the value is above the limit (or NaN).
+    exceeded: bool,
+}
+
+/// The JSON report, fields in this order.
+#[derive(serde::Serialize)]
+struct JsonReport<'a> {
+    /// The test image.
+    test: JsonInput<'a>,
+    /// The reference image.
+    reference: JsonInput<'a>,
+    /// What was done, one phrase each.
+    notes: &'a [String],
+    /// The metrics.
+    metrics: &'a Metrics,
+    /// The `--fail-above` outcomes.
+    thresholds: Vec<JsonThreshold>,
+    /// No threshold exceeded.
+    passed: bool,
+}
+
 /// The JSON report: inputs, notes, metrics, thresholds and the verdict.
 fn json_report(
     test: &InputImage,
@@ -609,49 +715,23 @@ fn json_report(
     m: &Metrics,
     outcomes: &[(Threshold, bool)],
 ) -> String {
-    let input = |image: &InputImage| {
-        let (format, bit_depth) = match image.kind {
-            InputKind::Exr => ("exr", None),
-            InputKind::Png { bit_depth } => ("png", Some(bit_depth)),
-        };
-        serde_json::json!({
-            "path": image.name,
-            "format": format,
-            "bit_depth": bit_depth,
-            "width": image.width,
-            "height": image.height,
-        })
-    };
-    // Non-finite values follow the convention of `Metrics`' serialisation.
-    let finite_or = |x: f64| -> serde_json::Value {
-        if x.is_finite() {
-            serde_json::json!(x)
-        } else if x.is_nan() {
-            serde_json::Value::Null
-        } else {
-            serde_json::json!(if x > 0.0 { "inf" } else { "-inf" })
-        }
-    };
-    let thresholds: Vec<serde_json::Value> = outcomes
-        .iter()
-        .map(|(t, exceeded)| {
-            serde_json::json!({
-                "metric": t.metric.name(),
-                "value": finite_or(t.metric.value(m)),
-                "limit": finite_or(t.limit),
-                "exceeded": exceeded,
+    let report = JsonReport {
+        test: JsonInput::of(test),
+        reference: JsonInput::of(reference),
+        notes,
+        metrics: m,
+        thresholds: outcomes
+            .iter()
+            .map(|(t, exceeded)| JsonThreshold {
+                metric: t.metric.name(),
+                value: t.metric.value(m),
+                limit: t.limit,
+                exceeded: *exceeded,
             })
-        })
-        .collect();
-    let value = serde_json::json!({
-        "test": input(test),
-        "reference": input(reference),
-        "notes": notes,
-        "metrics": m,
-        "thresholds": thresholds,
-        "passed": outcomes.iter().all(|(_, exceeded)| !exceeded),
-    });
-    serde_json::to_string_pretty(&value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+            .collect(),
+        passed: outcomes.iter().all(|(_, exceeded)| !exceeded),
+    };
+    serde_json::to_string_pretty(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }
 
 #[cfg(test)]
@@ -715,12 +795,19 @@ mod tests {
         assert!((p.reference[0][0] - 0.25f32.powf(1.0 / 2.2)).abs() < 1e-6);
         assert_eq!(p.reference[0][1], 1.0);
         assert!(p.reference[0][2].is_nan(), "NaN must survive to be counted");
-        assert!(p.notes.join("; ").contains("encoded ref.exr with gamma 2.2"));
+        assert!(
+            p.notes
+                .join("; ")
+                .contains("encoded ref.exr with gamma 2.2")
+        );
     }
 
     #[test]
     fn clipping_keeps_nonfinite_values() {
-        let clipped = clip(&[[-1.0, 0.5, 2.0], [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]]);
+        let clipped = clip(&[
+            [-1.0, 0.5, 2.0],
+            [f32::NAN, f32::INFINITY, f32::NEG_INFINITY],
+        ]);
         assert_eq!(clipped[0], [0.0, 0.5, 1.0]);
         assert!(clipped[1][0].is_nan());
         assert_eq!(clipped[1][1], f32::INFINITY);
@@ -733,19 +820,36 @@ mod tests {
         let reference = input("b.exr", InputKind::Exr, vec![[0.0; 3]; 3]);
         let err = prepare(&test, &reference, &CompareOptions::default()).unwrap_err();
         let message = err.to_string();
-        assert!(message.contains("a.png is 2x1") && message.contains("b.exr is 3x1"), "{message}");
+        assert!(
+            message.contains("a.png is 2x1") && message.contains("b.exr is 3x1"),
+            "{message}"
+        );
     }
 
     #[test]
     fn thresholds_parse_and_judge() {
         let t: Threshold = "RMSE=0.5".parse().unwrap();
-        assert_eq!(t, Threshold { metric: ThresholdMetric::Rmse, limit: 0.5 });
-        assert_eq!("p99=1e-3".parse::<Threshold>().unwrap().metric, ThresholdMetric::P99AbsError);
-        assert_eq!("rel-mse=1".parse::<Threshold>().unwrap().metric, ThresholdMetric::RelMse);
+        assert_eq!(
+            t,
+            Threshold {
+                metric: ThresholdMetric::Rmse,
+                limit: 0.5
+            }
+        );
+        assert_eq!(
+            "p99=1e-3".parse::<Threshold>().unwrap().metric,
+            ThresholdMetric::P99AbsError
+        );
+        assert_eq!(
+            "rel-mse=1".parse::<Threshold>().unwrap().metric,
+            ThresholdMetric::RelMse
+        );
         for name in THRESHOLD_METRICS {
             assert!(format!("{name}=1").parse::<Threshold>().is_ok(), "{name}");
         }
-        for bad in ["rmse", "rmse=", "rmse=abc", "rmse=nan", "psnr=30", "bogus=1"] {
+        for bad in [
+            "rmse", "rmse=", "rmse=abc", "rmse=nan", "psnr=30", "bogus=1",
+        ] {
             assert!(bad.parse::<Threshold>().is_err(), "{bad}");
         }
 
@@ -767,7 +871,10 @@ mod tests {
 
         let text = text_report(&test, &reference, &p.notes, &m, &outcomes);
         assert!(text.contains("decoded shot.png with gamma 2.2"), "{text}");
-        assert!(text.contains("RMSE") && text.contains("FAIL rmse"), "{text}");
+        assert!(
+            text.contains("RMSE") && text.contains("FAIL rmse"),
+            "{text}"
+        );
 
         let json = json_report(&test, &reference, &p.notes, &m, &outcomes);
         let value: serde_json::Value = serde_json::from_str(&json).unwrap();

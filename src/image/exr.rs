@@ -88,10 +88,17 @@ pub fn write_exr(path: impl AsRef<Path>, image: &RenderImage) -> Result<(), Imag
     let mut channels: Vec<AnyChannel<FlatSamples>> = Vec::new();
     push_rgb(&mut channels, ["R", "G", "B"], &image.color);
     if let Some(variance) = &image.variance {
-        push_rgb(&mut channels, ["Variance.R", "Variance.G", "Variance.B"], variance);
+        push_rgb(
+            &mut channels,
+            ["Variance.R", "Variance.G", "Variance.B"],
+            variance,
+        );
     }
     if let Some(count) = &image.sample_count {
-        channels.push(AnyChannel::new("SampleCount", FlatSamples::F32(count.clone())));
+        channels.push(AnyChannel::new(
+            "SampleCount",
+            FlatSamples::F32(count.clone()),
+        ));
     }
     if let Some(albedo) = &image.albedo {
         push_rgb(&mut channels, ["Albedo.R", "Albedo.G", "Albedo.B"], albedo);
@@ -205,7 +212,8 @@ pub fn read_exr(path: impl AsRef<Path>) -> Result<RenderImage, ImageError> {
         Ok(Some(values))
     };
     let rgb = |names: [&str; 3]| -> Result<Option<Vec<[f32; 3]>>, ImageError> {
-        let (Some(r), Some(g), Some(b)) = (channel(names[0])?, channel(names[1])?, channel(names[2])?)
+        let (Some(r), Some(g), Some(b)) =
+            (channel(names[0])?, channel(names[1])?, channel(names[2])?)
         else {
             return Ok(None);
         };
@@ -270,7 +278,8 @@ fn find<'a>(
         .find(|c| c.name.as_slice() == name.as_bytes())
         .or_else(|| {
             let prefixed = prefixed.as_ref()?;
-            list.iter().find(|c| c.name.as_slice() == prefixed.as_bytes())
+            list.iter()
+                .find(|c| c.name.as_slice() == prefixed.as_bytes())
         })
 }
 
@@ -298,7 +307,10 @@ fn meta_attributes(meta: &RenderMeta) -> Vec<(String, String)> {
         (ATTR_SAMPLE_START.to_string(), meta.sample_start.to_string()),
         (ATTR_SAMPLE_END.to_string(), meta.sample_end.to_string()),
         (ATTR_SPP.to_string(), meta.spp.to_string()),
-        (ATTR_RENDER_SECONDS.to_string(), meta.render_seconds.to_string()),
+        (
+            ATTR_RENDER_SECONDS.to_string(),
+            meta.render_seconds.to_string(),
+        ),
         (
             ATTR_NONFINITE_SAMPLES.to_string(),
             meta.nonfinite_samples.to_string(),
@@ -476,8 +488,20 @@ mod tests {
             .collect();
         names.sort();
         let mut expected = vec![
-            "R", "G", "B", "Variance.R", "Variance.G", "Variance.B", "SampleCount", "Albedo.R",
-            "Albedo.G", "Albedo.B", "Ns.X", "Ns.Y", "Ns.Z", "Z",
+            "R",
+            "G",
+            "B",
+            "Variance.R",
+            "Variance.G",
+            "Variance.B",
+            "SampleCount",
+            "Albedo.R",
+            "Albedo.G",
+            "Albedo.B",
+            "Ns.X",
+            "Ns.Y",
+            "Ns.Z",
+            "Z",
         ];
         expected.sort();
         assert_eq!(names, expected);
@@ -520,10 +544,7 @@ mod tests {
             .write()
             .to_file(&grey)
             .unwrap();
-        assert_eq!(
-            read_exr(&grey).unwrap().color,
-            vec![[0.25; 3], [8.0; 3]]
-        );
+        assert_eq!(read_exr(&grey).unwrap().color, vec![[0.25; 3], [8.0; 3]]);
     }
 
     #[test]
@@ -539,7 +560,10 @@ mod tests {
             .to_file(&path)
             .unwrap();
         let message = read_exr(&path).unwrap_err().to_string();
-        assert!(message.contains("depth_only.exr") && message.contains("Z"), "{message}");
+        assert!(
+            message.contains("depth_only.exr") && message.contains("Z"),
+            "{message}"
+        );
     }
 
     #[test]
@@ -559,7 +583,10 @@ mod tests {
         let layer = Layer::new((1, 1), attributes, Encoding::UNCOMPRESSED, channels);
         Image::from_layer(layer).write().to_file(&path).unwrap();
         let message = read_exr(&path).unwrap_err().to_string();
-        assert!(message.contains(ATTR_SEED) && message.contains("forty-two"), "{message}");
+        assert!(
+            message.contains(ATTR_SEED) && message.contains("forty-two"),
+            "{message}"
+        );
     }
 
     #[test]

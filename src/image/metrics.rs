@@ -68,8 +68,14 @@ impl Crop {
     pub fn check(&self, width: usize, height: usize) -> Result<(), MetricsError> {
         let inside = self.width > 0
             && self.height > 0
-            && self.x.checked_add(self.width).is_some_and(|end| end <= width)
-            && self.y.checked_add(self.height).is_some_and(|end| end <= height);
+            && self
+                .x
+                .checked_add(self.width)
+                .is_some_and(|end| end <= width)
+            && self
+                .y
+                .checked_add(self.height)
+                .is_some_and(|end| end <= height);
         if inside {
             Ok(())
         } else {
@@ -319,7 +325,7 @@ fn nearest_rank(values: &mut [f32], q: f64) -> f32 {
 
 /// Serde for f64 that JSON cannot hold: NaN as `null`, infinities as the
 /// strings `"inf"` and `"-inf"`; finite values as numbers.
-mod nonfinite {
+pub(crate) mod nonfinite {
     use serde::{Deserialize, Deserializer, Serializer};
 
     /// Writes `value`, spelling non-finite values as described above.
@@ -399,7 +405,10 @@ mod tests {
     fn identical_images_have_zero_error_and_infinite_psnr() {
         let image = [[0.1, 0.2, 0.3], [0.0, 0.0, 0.0]];
         let m = compute(&image, &image, 2, 1, None).unwrap();
-        assert_eq!((m.mse, m.mae, m.smape, m.max_abs_error), (0.0, 0.0, 0.0, 0.0));
+        assert_eq!(
+            (m.mse, m.mae, m.smape, m.max_abs_error),
+            (0.0, 0.0, 0.0, 0.0)
+        );
         assert_eq!(m.psnr, f64::INFINITY);
     }
 
@@ -422,7 +431,10 @@ mod tests {
         let test = [[nan, inf, 0.0], [0.5, 0.5, 0.5], [0.0; 3]];
         let reference = [[0.0; 3], [0.0; 3], [-inf, 0.0, 0.0]];
         let m = compute(&test, &reference, 3, 1, None).unwrap();
-        assert_eq!((m.test_nan, m.test_inf, m.reference_nan, m.reference_inf), (1, 1, 0, 1));
+        assert_eq!(
+            (m.test_nan, m.test_inf, m.reference_nan, m.reference_inf),
+            (1, 1, 0, 1)
+        );
         assert_eq!((m.pixels, m.excluded_pixels), (1, 2));
         assert!(close(m.mse, 0.25));
         assert!(m.mse.is_finite() && m.max_abs_error == 0.5);
@@ -443,21 +455,54 @@ mod tests {
         let reference = vec![[0.0; 3]; 6];
         let whole = compute(&test, &reference, 3, 2, None).unwrap();
         assert!(close(whole.mse, 1.0 / 6.0));
-        let crop = Crop { x: 1, y: 1, width: 2, height: 1 };
+        let crop = Crop {
+            x: 1,
+            y: 1,
+            width: 2,
+            height: 1,
+        };
         let cropped = compute(&test, &reference, 3, 2, Some(crop)).unwrap();
         assert_eq!(cropped.pixels, 2);
         assert!(close(cropped.mse, 0.5));
-        let away = Crop { x: 0, y: 0, width: 2, height: 2 };
-        assert_eq!(compute(&test, &reference, 3, 2, Some(away)).unwrap().mse, 0.0);
+        let away = Crop {
+            x: 0,
+            y: 0,
+            width: 2,
+            height: 2,
+        };
+        assert_eq!(
+            compute(&test, &reference, 3, 2, Some(away)).unwrap().mse,
+            0.0
+        );
 
         let errors = per_pixel_error(&test, &reference, 3, 2, Some(crop)).unwrap();
         assert_eq!(errors, vec![0.0, 1.0]);
 
         for bad in [
-            Crop { x: 2, y: 0, width: 2, height: 1 },
-            Crop { x: 0, y: 2, width: 1, height: 1 },
-            Crop { x: 0, y: 0, width: 0, height: 1 },
-            Crop { x: usize::MAX, y: 0, width: 2, height: 1 },
+            Crop {
+                x: 2,
+                y: 0,
+                width: 2,
+                height: 1,
+            },
+            Crop {
+                x: 0,
+                y: 2,
+                width: 1,
+                height: 1,
+            },
+            Crop {
+                x: 0,
+                y: 0,
+                width: 0,
+                height: 1,
+            },
+            Crop {
+                x: usize::MAX,
+                y: 0,
+                width: 2,
+                height: 1,
+            },
         ] {
             assert!(matches!(
                 compute(&test, &reference, 3, 2, Some(bad)),
@@ -470,7 +515,12 @@ mod tests {
     fn crop_parses_x_y_w_h() {
         assert_eq!(
             "1, 2,30,4".parse::<Crop>(),
-            Ok(Crop { x: 1, y: 2, width: 30, height: 4 })
+            Ok(Crop {
+                x: 1,
+                y: 2,
+                width: 30,
+                height: 4
+            })
         );
         for bad in ["1,2,3", "1,2,3,4,5", "a,b,c,d", "-1,0,1,1", "0,0,0,1", ""] {
             assert!(bad.parse::<Crop>().is_err(), "{bad}");

@@ -285,8 +285,10 @@ mod tests {
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
 
         // A successful one replaces it, again with no temporary left.
-        write_atomic(&path, |w| w.write_all(b"new").map_err(|e| ImageError::io(&path, e)))
-            .unwrap();
+        write_atomic(&path, |w| {
+            w.write_all(b"new").map_err(|e| ImageError::io(&path, e))
+        })
+        .unwrap();
         assert_eq!(fs::read(&path).unwrap(), b"new");
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }

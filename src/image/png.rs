@@ -115,9 +115,9 @@ impl Encoding {
     /// Checks that a gamma is positive and finite.
     pub fn check(self) -> Result<(), String> {
         match self {
-            Self::Gamma(g) if !(g.is_finite() && g > 0.0) => {
-                Err(format!("gamma {g} is not valid: it must be positive and finite"))
-            }
+            Self::Gamma(g) if !(g.is_finite() && g > 0.0) => Err(format!(
+                "gamma {g} is not valid: it must be positive and finite"
+            )),
             _ => Ok(()),
         }
     }
@@ -173,10 +173,7 @@ pub fn write_png(
     if pixels.len() != width * height {
         return Err(ImageError::invalid(
             path,
-            format!(
-                "{} pixels given for a {width}x{height} image",
-                pixels.len()
-            ),
+            format!("{} pixels given for a {width}x{height} image", pixels.len()),
         ));
     }
     let bytes: Vec<u8> = pixels
@@ -230,9 +227,12 @@ pub struct PngImage {
     pub bit_depth: u8,
 }
 
+/// What [`read_png`] returns: `(width, height, values in [0, 1], bit depth)`.
+pub type PngTuple = (usize, usize, Vec<[f32; 3]>, u8);
+
 /// Reads a PNG: returns `(width, height, values in [0, 1], bit depth)`.
 /// Grey is replicated to RGB; alpha is dropped.
-pub fn read_png(path: impl AsRef<Path>) -> Result<(usize, usize, Vec<[f32; 3]>, u8), ImageError> {
+pub fn read_png(path: impl AsRef<Path>) -> Result<PngTuple, ImageError> {
     let image = read_png_image(path)?;
     Ok((image.width, image.height, image.pixels, image.bit_depth))
 }
@@ -293,7 +293,12 @@ mod tests {
 
     #[test]
     fn encodings_invert() {
-        for encoding in [Encoding::Gamma(2.2), Encoding::Gamma(1.8), Encoding::Srgb, Encoding::Linear] {
+        for encoding in [
+            Encoding::Gamma(2.2),
+            Encoding::Gamma(1.8),
+            Encoding::Srgb,
+            Encoding::Linear,
+        ] {
             for i in 0..=1000 {
                 let x = i as f32 / 1000.0;
                 let back = encoding.decode(encoding.encode(x));
@@ -375,15 +380,17 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
 
         let grey16 = dir.path().join("grey16.png");
-        let buffer = ::image::ImageBuffer::<::image::Luma<u16>, _>::from_raw(2, 1, vec![0u16, 65535])
-            .unwrap();
+        let buffer =
+            ::image::ImageBuffer::<::image::Luma<u16>, _>::from_raw(2, 1, vec![0u16, 65535])
+                .unwrap();
         buffer.save(&grey16).unwrap();
         let (w, h, pixels, bits) = read_png(&grey16).unwrap();
         assert_eq!((w, h, bits), (2, 1, 16));
         assert_eq!(pixels, vec![[0.0; 3], [1.0; 3]]);
 
         let rgba8 = dir.path().join("rgba8.png");
-        let buffer = ::image::RgbaImage::from_raw(1, 2, vec![255, 0, 51, 0, 0, 102, 255, 255]).unwrap();
+        let buffer =
+            ::image::RgbaImage::from_raw(1, 2, vec![255, 0, 51, 0, 0, 102, 255, 255]).unwrap();
         buffer.save(&rgba8).unwrap();
         let (w, h, pixels, bits) = read_png(&rgba8).unwrap();
         assert_eq!((w, h, bits), (1, 2, 8));
