@@ -272,10 +272,15 @@ pub fn prepare(
                 // Display comparison.
                 (true, InputKind::Png { .. }) => side.pixels.clone(),
                 (true, InputKind::Exr) => {
-                    notes.push(format!(
-                        "encoded {} with {encoding} and clipped it to [0,1]",
-                        side.name
-                    ));
+                    notes.push(match encoding {
+                        Encoding::Linear => {
+                            format!("clipped {} to [0,1] (no encoding: linear)", side.name)
+                        }
+                        _ => format!(
+                            "encoded {} with {encoding} and clipped it to [0,1]",
+                            side.name
+                        ),
+                    });
                     png::encode_clamped(&side.pixels, encoding)
                 }
             }
