@@ -72,7 +72,12 @@ pub struct CompareArgs {
     /// The reference image (EXR or PNG).
     pub reference: PathBuf,
     /// Display encoding of PNG images: a gamma such as 2.2, `srgb` or `linear`.
-    #[arg(long, value_name = "G|srgb", default_value = "2.2")]
+    #[arg(
+        long,
+        value_name = "G|srgb",
+        default_value = "2.2",
+        allow_hyphen_values = true
+    )]
     pub gamma: String,
     /// Compare display-encoded values (EXR sides encoded with the gamma and clipped).
     #[arg(long)]
@@ -85,10 +90,14 @@ pub struct CompareArgs {
     pub json: bool,
     /// Exit with code 1 when METRIC exceeds VALUE (repeatable). METRIC: mse, rmse,
     /// rel_mse (relmse), mae, smape, max_abs_error (max), p99_abs_error (p99), nonfinite.
-    #[arg(long = "fail-above", value_name = "METRIC=VALUE")]
+    #[arg(
+        long = "fail-above",
+        value_name = "METRIC=VALUE",
+        allow_hyphen_values = true
+    )]
     pub fail_above: Vec<String>,
     /// Compare only the rectangle X,Y,W,H (pixels, top-left corner X,Y).
-    #[arg(long, value_name = "X,Y,W,H")]
+    #[arg(long, value_name = "X,Y,W,H", allow_hyphen_values = true)]
     pub crop: Option<String>,
 }
 
@@ -263,10 +272,15 @@ pub fn prepare(
                 // Display comparison.
                 (true, InputKind::Png { .. }) => side.pixels.clone(),
                 (true, InputKind::Exr) => {
-                    notes.push(format!(
-                        "encoded {} with {encoding} and clipped it to [0,1]",
-                        side.name
-                    ));
+                    notes.push(match encoding {
+                        Encoding::Linear => {
+                            format!("clipped {} to [0,1] (no encoding: linear)", side.name)
+                        }
+                        _ => format!(
+                            "encoded {} with {encoding} and clipped it to [0,1]",
+                            side.name
+                        ),
+                    });
                     png::encode_clamped(&side.pixels, encoding)
                 }
             }
@@ -422,7 +436,9 @@ impl std::str::FromStr for Threshold {
                 "--fail-above `{s}` is not METRIC=VALUE (for example rmse=0.01)"
             ));
         };
-        let metric = name.parse()?;
+        let metric = name
+            .parse::<ThresholdMetric>()
+            .map_err(|e| format!("--fail-above `{s}`: {e}"))?;
         let limit = match value.trim().parse::<f64>() {
             Ok(limit) if !limit.is_nan() => limit,
             _ => {
@@ -444,17 +460,30 @@ impl Threshold {
 /// Runs `verity compare` and returns its exit code (see the module table).
 /// Prints the report on stdout, errors on stderr.
 pub fn run(args: &CompareArgs) -> i32 {
-    match run_inner(args) {
-        Ok(code) => code,
-        Err((code, message)) => {
-            eprintln!("verity compare: {message}");
-            code
-        }
-    }
+    run_with_output(args, &mut std::io::stdout(), &mut std::io::stderr())
 }
 
-/// [`run`], with errors as (exit code, message).
-fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
+/// [`run`], printing the report to `out` and errors to `err`. Write errors
+/// (a closed pipe) are ignored: the exit code still tells the outcome.
+pub fn run_with_output(args: &CompareArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
+    let code = match run_inner(args, out, err) {
+        Ok(code) => code,
+        Err((code, message)) => {
+            let _ = writeln!(err, "verity compare: {message}");
+            code
+        }
+    };
+    let _ = out.flush();
+    let _ = err.flush();
+    code
+}
+
+/// [`run_with_output`], with errors as (exit code, message).
+fn run_inner(
+    args: &CompareArgs,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> Result<i32, (i32, String)> {
     let usage = |message: String| (EXIT_USAGE, message);
 
     // Arguments first: a usage error costs no file reading.
@@ -524,9 +553,7 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
     } else {
         text_report(&test, &reference, &notes, &m, &outcomes)
     };
-    let mut stdout = std::io::stdout().lock();
-    let _ = writeln!(stdout, "{report}");
-    let _ = stdout.flush();
+    let _ = writeln!(out, "{report}");
 
     let failed: Vec<String> = outcomes
         .iter()
@@ -543,7 +570,7 @@ fn run_inner(args: &CompareArgs) -> Result<i32, (i32, String)> {
     if failed.is_empty() {
         Ok(EXIT_PASS)
     } else {
-        eprintln!("verity compare: FAIL: {}", failed.join(", "));
+        let _ = writeln!(err, "verity compare: FAIL: {}", failed.join(", "));
         Ok(EXIT_THRESHOLD)
     }
 }
@@ -621,6 +648,70 @@ fn text_report(
     lines.join("\n")
 }
 
+/// One input in the JSON report.
+#[derive(serde::Serialize)]
+struct JsonInput<'a> {
+    /// As given on the command line.
+    path: &'a str,
+    /// `exr` or `png`.
+    format: &'static str,
+    /// Bits per channel of a PNG; `null` for EXR.
+    bit_depth: Option<u8>,
+    /// Width in pixels.
+    width: usize,
+    /// Height in pixels.
+    height: usize,
+}
+
+impl<'a> JsonInput<'a> {
+    /// The JSON form of `image`.
+    fn of(image: &'a InputImage) -> Self {
+        let (format, bit_depth) = match image.kind {
+            InputKind::Exr => ("exr", None),
+            InputKind::Png { bit_depth } => ("png", Some(bit_depth)),
+        };
+        Self {
+            path: &image.name,
+            format,
+            bit_depth,
+            width: image.width,
+            height: image.height,
+        }
+    }
+}
+
+/// One `--fail-above` outcome in the JSON report.
+#[derive(serde::Serialize)]
+struct JsonThreshold {
+    /// Canonical metric name.
+    metric: &'static str,
+    /// The metric's value.
+    #[serde(serialize_with = "metrics::nonfinite::serialize")]
+    value: f64,
+    /// The limit it was held to.
+    #[serde(serialize_with = "metrics::nonfinite::serialize")]
+    limit: f64,
+    /// Whether the value is above the limit (or NaN).
+    exceeded: bool,
+}
+
+/// The JSON report, fields in this order.
+#[derive(serde::Serialize)]
+struct JsonReport<'a> {
+    /// The test image.
+    test: JsonInput<'a>,
+    /// The reference image.
+    reference: JsonInput<'a>,
+    /// What was done, one phrase each.
+    notes: &'a [String],
+    /// The metrics.
+    metrics: &'a Metrics,
+    /// The `--fail-above` outcomes.
+    thresholds: Vec<JsonThreshold>,
+    /// No threshold exceeded.
+    passed: bool,
+}
+
 /// The JSON report: inputs, notes, metrics, thresholds and the verdict.
 fn json_report(
     test: &InputImage,
@@ -629,49 +720,23 @@ fn json_report(
     m: &Metrics,
     outcomes: &[(Threshold, bool)],
 ) -> String {
-    let input = |image: &InputImage| {
-        let (format, bit_depth) = match image.kind {
-            InputKind::Exr => ("exr", None),
-            InputKind::Png { bit_depth } => ("png", Some(bit_depth)),
-        };
-        serde_json::json!({
-            "path": image.name,
-            "format": format,
-            "bit_depth": bit_depth,
-            "width": image.width,
-            "height": image.height,
-        })
-    };
-    // Non-finite values follow the convention of `Metrics`' serialisation.
-    let finite_or = |x: f64| -> serde_json::Value {
-        if x.is_finite() {
-            serde_json::json!(x)
-        } else if x.is_nan() {
-            serde_json::Value::Null
-        } else {
-            serde_json::json!(if x > 0.0 { "inf" } else { "-inf" })
-        }
-    };
-    let thresholds: Vec<serde_json::Value> = outcomes
-        .iter()
-        .map(|(t, exceeded)| {
-            serde_json::json!({
-                "metric": t.metric.name(),
-                "value": finite_or(t.metric.value(m)),
-                "limit": finite_or(t.limit),
-                "exceeded": exceeded,
+    let report = JsonReport {
+        test: JsonInput::of(test),
+        reference: JsonInput::of(reference),
+        notes,
+        metrics: m,
+        thresholds: outcomes
+            .iter()
+            .map(|(t, exceeded)| JsonThreshold {
+                metric: t.metric.name(),
+                value: t.metric.value(m),
+                limit: t.limit,
+                exceeded: *exceeded,
             })
-        })
-        .collect();
-    let value = serde_json::json!({
-        "test": input(test),
-        "reference": input(reference),
-        "notes": notes,
-        "metrics": m,
-        "thresholds": thresholds,
-        "passed": outcomes.iter().all(|(_, exceeded)| !exceeded),
-    });
-    serde_json::to_string_pretty(&value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+            .collect(),
+        passed: outcomes.iter().all(|(_, exceeded)| !exceeded),
+    };
+    serde_json::to_string_pretty(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }
 
 #[cfg(test)]

@@ -325,7 +325,7 @@ fn nearest_rank(values: &mut [f32], q: f64) -> f32 {
 
 /// Serde for f64 that JSON cannot hold: NaN as `null`, infinities as the
 /// strings `"inf"` and `"-inf"`; finite values as numbers.
-mod nonfinite {
+pub(crate) mod nonfinite {
     use serde::{Deserialize, Deserializer, Serializer};
 
     /// Writes `value`, spelling non-finite values as described above.

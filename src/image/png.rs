@@ -227,9 +227,12 @@ pub struct PngImage {
     pub bit_depth: u8,
 }
 
+/// What [`read_png`] returns: `(width, height, values in [0, 1], bit depth)`.
+pub type PngTuple = (usize, usize, Vec<[f32; 3]>, u8);
+
 /// Reads a PNG: returns `(width, height, values in [0, 1], bit depth)`.
 /// Grey is replicated to RGB; alpha is dropped.
-pub fn read_png(path: impl AsRef<Path>) -> Result<(usize, usize, Vec<[f32; 3]>, u8), ImageError> {
+pub fn read_png(path: impl AsRef<Path>) -> Result<PngTuple, ImageError> {
     let image = read_png_image(path)?;
     Ok((image.width, image.height, image.pixels, image.bit_depth))
 }
