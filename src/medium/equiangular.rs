@@ -1,0 +1,405 @@
+//! Equiangular sampling (Kulla and Fajardo 2012) of a distance along a ray
+//! towards a point `c` (a point light, a point of a line light), and clipping
+//! a ray to a spot light's cone.
+//!
+//! With the ray `o + t d` in arc length `s = t |d|`, `delta` the arc length of
+//! the foot of `c` on the ray and `D` the distance from `c` to the ray, the
+//! substitution `s - delta = D tan(theta)` makes the `1 / r^2` of the light
+//! uniform in `theta`:
+//!
+//! `pdf(s) = D / ((theta_b - theta_a) (D^2 + (s - delta)^2))`, `theta_{a,b} = atan((s_{0,1} - delta) / D)`.
+//!
+//! Numerics: `theta_b - theta_a` is one `atan2` (no difference of nearly equal
+//! angles for a segment far from `c`), and the sample is
+//! `s = s0 + (D^2 + A^2) tan(phi) / (D - A tan(phi))`, `A = s0 - delta`,
+//! `phi = u (theta_b - theta_a)`: the addition formula of `tan` measured from
+//! `s0`, exact at `u = 0`.
+//!
+//! Fallback near the point: when the ray passes through `c` or within
+//! `1e-9 * max(|s0 - delta|, |s1 - delta|)` of it, `D` is floored to that
+//! value, `D_e`. The sampler is then the same formula with `D_e`, pdf
+//! proportional to `1 / (D_e^2 + (s - delta)^2)`: still a normalised density on
+//! `[t0, t1]`, finite (at most `1 / ((theta_b - theta_a) D_e)` per metre) and
+//! non-zero everywhere on it, so no estimator divides by a zero or infinite pdf.
+//! [`sample`] and [`pdf`] apply the same floor, so they always agree.
+//!
+//! `t1` must be finite: clip an escaping ray first (to the medium's bounds or a
+//! spot light's cone with [`clip_to_cone`]), and cover the rest with another
+//! strategy (free flight, through MIS).
+
+use glam::DVec3;
+
+/// Relative distance below which the ray counts as passing through the point.
+const FLOOR_REL: f64 = 1e-9;
+
+/// The substitution of one (ray, interval, point).
+struct Setup {
+    /// |d|: arc length per unit t.
+    speed: f64,
+    /// Arc length from `o` to the foot of `c`.
+    delta: f64,
+    /// Distance from `c` to the ray, floored.
+    dist: f64,
+    /// s0 - delta.
+    a: f64,
+    /// theta_b - theta_a, in (0, pi).
+    span: f64,
+}
+
+fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
+    let speed = d.length();
+    if !(speed > 0.0 && t0.is_finite() && t1.is_finite() && t1 > t0) {
+        return None;
+    }
+    let dn = d / speed;
+    let oc = c - o;
+    let delta = oc.dot(dn);
+    let a = t0 * speed - delta;
+    let b = t1 * speed - delta;
+    let dist = oc.cross(dn).length().max(FLOOR_REL * a.abs().max(b.abs()));
+    // theta_b - theta_a = atan2(D (b - a), D^2 + a b)
+    let span = (dist * (t1 - t0) * speed).atan2(dist * dist + a * b);
+    (span > 0.0 && span.is_finite() && dist.is_finite()).then_some(Setup {
+        speed,
+        delta,
+        dist,
+        a,
+        span,
+    })
+}
+
+impl Setup {
+    /// The density per unit t at ray parameter t (inside the interval).
+    fn pdf(&self, t: f64) -> f64 {
+        let x = t * self.speed - self.delta;
+        self.speed * self.dist / (self.span * (self.dist * self.dist + x * x))
+    }
+}
+
+/// Samples `t` in `[t0, t1]` (finite) along `o + t d` with density proportional to `1 / |o + t d - c|^2`, from a
+/// uniform `u` in [0, 1): returns `(t, pdf)`, the pdf per unit `t`. `None` if the interval is empty or infinite or
+/// `d` is zero.
+pub fn sample(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, u: f64) -> Option<(f64, f64)> {
+    let su = setup(o, d, t0, t1, c)?;
+    let tan_phi = (u * su.span).tan();
+    let (dist, a) = (su.dist, su.a);
+    let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
+    let t = (t0 + s_rel / su.speed).clamp(t0, t1);
+    Some((t, su.pdf(t)))
+}
+
+/// The density per unit `t` of [`sample`] at `t`; 0 outside `[t0, t1]` or where `sample` gives `None`.
+pub fn pdf(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, t: f64) -> f64 {
+    match setup(o, d, t0, t1, c) {
+        Some(su) if t >= t0 && t <= t1 => su.pdf(t),
+        _ => 0.0,
+    }
+}
+
+/// The part of `[t0, t1]` (`t0` finite, `t1` may be `+inf`) of `o + t d` inside the cone of apex `apex`, unit axis
+/// `axis` and half-angle `acos(cos_half)`, or `None` if it is empty.
+///
+/// A point `p` is inside when `(p - apex) . axis >= cos_half |p - apex|`. For half-angles up to 90 degrees
+/// (`cos_half >= 0`, every spot light) the cone is convex and the part is one interval, found exactly. For wider
+/// cones it can be two intervals: the hull of both is returned.
+pub fn clip_to_cone(
+    o: DVec3,
+    d: DVec3,
+    t0: f64,
+    t1: f64,
+    apex: DVec3,
+    axis: DVec3,
+    cos_half: f64,
+) -> Option<(f64, f64)> {
+    if !(t0.is_finite() && t1 > t0) {
+        return None;
+    }
+    let inside = |t: f64| {
+        let v = o + d * t - apex;
+        v.dot(axis) >= cos_half * v.length()
+    };
+    // Where the inside test can change: roots of f(t) = (v.axis)^2 - cos^2 |v|^2 (the double cone) and of v.axis
+    let w = o - apex;
+    let (da, wa) = (d.dot(axis), w.dot(axis));
+    let c2 = cos_half * cos_half;
+    let qa = da * da - c2 * d.length_squared();
+    let qb = da * wa - c2 * d.dot(w);
+    let qc = wa * wa - c2 * w.length_squared();
+    let mut cuts = [f64::NAN; 3];
+    if qa == 0.0 {
+        if qb != 0.0 {
+            cuts[0] = -qc / (2.0 * qb);
+        }
+    } else {
+        let disc = qb * qb - qa * qc;
+        if disc >= 0.0 {
+            // Stable roots of qa t^2 + 2 qb t + qc
+            let q = -(qb + disc.sqrt().copysign(qb));
+            if q == 0.0 {
+                cuts[0] = -qb / qa;
+            } else {
+                cuts[0] = q / qa;
+                cuts[1] = qc / q;
+            }
+        }
+    }
+    if da != 0.0 {
+        cuts[2] = -wa / da;
+    }
+    let mut points = vec![t0, t1];
+    points.extend(cuts.iter().copied().filter(|&t| t > t0 && t < t1));
+    points.sort_by(f64::total_cmp);
+    // Test one point inside each piece between cuts; keep the hull of the pieces inside
+    let mut hull: Option<(f64, f64)> = None;
+    for pair in points.windows(2) {
+        let (x, y) = (pair[0], pair[1]);
+        if y <= x {
+            continue;
+        }
+        let mid = if y.is_finite() {
+            0.5 * (x + y)
+        } else {
+            x + x.abs().max(1.0)
+        };
+        if inside(mid) {
+            hull = Some(hull.map_or((x, y), |(lo, _)| (lo, y)));
+        }
+    }
+    hull
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_util::{Rng, assert_chi_square, integrate};
+    use super::*;
+
+    /// (o, d, t0, t1, c) configurations, each with a note.
+    fn configs() -> Vec<(&'static str, DVec3, DVec3, f64, f64, DVec3)> {
+        let o = DVec3::new(0.0, 1.0, 0.0);
+        vec![
+            (
+                "foot inside",
+                o,
+                DVec3::X,
+                0.0,
+                10.0,
+                DVec3::new(3.0, 2.0, 0.5),
+            ),
+            (
+                "foot before",
+                o,
+                DVec3::X,
+                0.0,
+                10.0,
+                DVec3::new(-4.0, 1.5, 0.0),
+            ),
+            (
+                "foot after, non-unit d",
+                o,
+                DVec3::new(0.0, 0.0, 2.5),
+                0.5,
+                3.0,
+                DVec3::new(0.2, 1.0, 12.0),
+            ),
+            (
+                "close to the ray",
+                o,
+                DVec3::X,
+                0.0,
+                4.0,
+                DVec3::new(1.0, 1.0 + 1e-3, 0.0),
+            ),
+            (
+                "far segment",
+                o,
+                DVec3::X,
+                1e4,
+                1e4 + 10.0,
+                DVec3::new(0.0, 2.0, 0.0),
+            ),
+            (
+                "through the point",
+                o,
+                DVec3::X,
+                0.0,
+                4.0,
+                DVec3::new(1.33, 1.0, 0.0),
+            ),
+            (
+                "below the floor",
+                o,
+                DVec3::X,
+                0.0,
+                4.0,
+                DVec3::new(2.27, 1.0 + 1e-12, 0.0),
+            ),
+            (
+                "on the line, outside",
+                o,
+                DVec3::X,
+                1.0,
+                3.0,
+                DVec3::new(-0.5, 1.0, 0.0),
+            ),
+        ]
+    }
+
+    #[test]
+    fn pdf_integrates_to_one_and_is_finite() {
+        for (what, o, d, t0, t1, c) in configs() {
+            let total = integrate(|t| pdf(o, d, t0, t1, c, t), t0, t1, 1e-13);
+            assert!((total - 1.0).abs() < 1e-10, "{what}: integral {total}");
+            for i in 0..=1000 {
+                let t = t0 + (t1 - t0) * i as f64 / 1000.0;
+                let p = pdf(o, d, t0, t1, c, t);
+                assert!(p.is_finite() && p > 0.0, "{what}: pdf({t}) = {p}");
+            }
+            assert_eq!(pdf(o, d, t0, t1, c, t1 + 1.0), 0.0);
+        }
+        // Exactly at the point the floored pdf is finite
+        let p = pdf(
+            DVec3::ZERO,
+            DVec3::X,
+            0.0,
+            4.0,
+            DVec3::new(1.5, 0.0, 0.0),
+            1.5,
+        );
+        assert!(p.is_finite() && p > 0.0);
+    }
+
+    #[test]
+    fn histograms_match_pdf() {
+        let n = 100_000;
+        let bins = 40;
+        for (k, (what, o, d, t0, t1, c)) in configs().into_iter().enumerate() {
+            // Bin edges roughly equal in angle seen from c (textbook delta + D tan(theta)), so that the
+            // spikes of the near-point cases spread over many bins; the masses come from the pdf alone
+            let su = setup(o, d, t0, t1, c).unwrap();
+            let theta_a = (su.a / su.dist).atan();
+            let mut edges: Vec<f64> = (0..=bins)
+                .map(|i| {
+                    let theta = theta_a + su.span * i as f64 / bins as f64;
+                    ((su.delta + su.dist * theta.tan()) / su.speed).clamp(t0, t1)
+                })
+                .collect();
+            (edges[0], edges[bins]) = (t0, t1);
+            let mut rng = Rng::new(70 + k as u64);
+            let mut counts = vec![0.0; bins];
+            for _ in 0..n {
+                let (t, p) = sample(o, d, t0, t1, c, rng.uniform()).unwrap();
+                assert!(t >= t0 && t <= t1, "{what}: t={t}");
+                assert!(
+                    (p - pdf(o, d, t0, t1, c, t)).abs() <= 1e-12 * p,
+                    "{what}: returned pdf"
+                );
+                let bin = edges.partition_point(|&e| e <= t).clamp(1, bins) - 1;
+                counts[bin] += 1.0;
+            }
+            let expected: Vec<f64> = edges
+                .windows(2)
+                .map(|e| n as f64 * integrate(|t| pdf(o, d, t0, t1, c, t), e[0], e[1], 1e-12))
+                .collect();
+            assert_chi_square(&counts, &expected, what);
+        }
+    }
+
+    #[test]
+    fn samples_are_monotone_and_exact_at_ends() {
+        for (what, o, d, t0, t1, c) in configs() {
+            let (first, _) = sample(o, d, t0, t1, c, 0.0).unwrap();
+            assert_eq!(first, t0, "{what}");
+            let (last, _) = sample(o, d, t0, t1, c, 1.0 - 1e-16).unwrap();
+            assert!(
+                (last - t1).abs() <= 1e-5 * (t1 - t0),
+                "{what}: u -> 1 gives {last}"
+            );
+            let mut prev = t0;
+            for i in 1..2000 {
+                let (t, _) = sample(o, d, t0, t1, c, i as f64 / 2000.0).unwrap();
+                assert!(t >= prev, "{what}: not monotone at u={}", i as f64 / 2000.0);
+                prev = t;
+            }
+        }
+        assert!(sample(DVec3::ZERO, DVec3::X, 0.0, f64::INFINITY, DVec3::Y, 0.5).is_none());
+        assert!(sample(DVec3::ZERO, DVec3::X, 2.0, 2.0, DVec3::Y, 0.5).is_none());
+        assert!(sample(DVec3::ZERO, DVec3::ZERO, 0.0, 1.0, DVec3::Y, 0.5).is_none());
+    }
+
+    #[test]
+    fn cone_clip_against_brute_force() {
+        let mut rng = Rng::new(21);
+        let unit = |rng: &mut Rng| {
+            let z = 2.0 * rng.uniform() - 1.0;
+            let phi = std::f64::consts::TAU * rng.uniform();
+            let r = (1.0 - z * z).sqrt();
+            DVec3::new(r * phi.cos(), z, r * phi.sin())
+        };
+        let (mut some, mut partial) = (0, 0);
+        for _ in 0..400 {
+            let o = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0 - 3.0;
+            let d = unit(&mut rng) * (0.5 + rng.uniform());
+            let apex = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 2.0 - 1.0;
+            let axis = unit(&mut rng);
+            let cos_half = rng.uniform().max(0.05);
+            let (t0, t1) = (0.0, 10.0);
+            let clip = clip_to_cone(o, d, t0, t1, apex, axis, cos_half);
+            some += usize::from(clip.is_some());
+            partial += usize::from(clip.is_some_and(|(a, b)| a > t0 || b < t1));
+            let n = 4000;
+            for i in 0..n {
+                let t = t0 + (t1 - t0) * (i as f64 + 0.5) / n as f64;
+                let v = o + d * t - apex;
+                let inside = v.dot(axis) >= cos_half * v.length();
+                let in_clip = clip.is_some_and(|(a, b)| t >= a && t <= b);
+                let near = clip.is_some_and(|(a, b)| (t - a).abs() < 1e-7 || (t - b).abs() < 1e-7);
+                assert!(
+                    inside == in_clip || near,
+                    "o={o} d={d} apex={apex} axis={axis} cos={cos_half} t={t} clip={clip:?}"
+                );
+            }
+        }
+        assert!(
+            some > 50 && partial > 30,
+            "few cone crossings: {some}, {partial}"
+        );
+        // Infinite rays: along the axis from behind the apex, and across a narrow cone
+        let clip = clip_to_cone(
+            DVec3::new(0.0, -2.0, 0.0),
+            DVec3::Y,
+            0.0,
+            f64::INFINITY,
+            DVec3::ZERO,
+            DVec3::Y,
+            0.9,
+        );
+        assert_eq!(clip, Some((2.0, f64::INFINITY)));
+        let (a, b) = clip_to_cone(
+            DVec3::new(-5.0, 4.0, 0.0),
+            DVec3::X,
+            0.0,
+            f64::INFINITY,
+            DVec3::ZERO,
+            DVec3::Y,
+            0.8,
+        )
+        .unwrap();
+        // Crosses |x| <= 4 * tan(acos(0.8)) = 3 at y = 4
+        assert!(
+            (a - 2.0).abs() < 1e-12 && (b - 8.0).abs() < 1e-12,
+            "({a}, {b})"
+        );
+        assert!(
+            clip_to_cone(
+                DVec3::new(-5.0, -4.0, 0.0),
+                DVec3::X,
+                0.0,
+                f64::INFINITY,
+                DVec3::ZERO,
+                DVec3::Y,
+                0.8
+            )
+            .is_none()
+        );
+    }
+}
