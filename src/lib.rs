@@ -11,6 +11,7 @@
 // Per-channel loops over [f64; 3] read better indexed.
 #![allow(clippy::needless_range_loop)]
 
+pub mod analytic;
 pub mod camera;
 pub mod compare;
 pub mod film;
@@ -20,6 +21,7 @@ pub mod integrator;
 pub mod light;
 pub mod material;
 pub mod math;
+pub mod medium;
 pub mod output;
 pub mod render;
 pub mod scene;
