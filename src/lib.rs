@@ -23,6 +23,7 @@ pub mod material;
 pub mod math;
 pub mod medium;
 pub mod output;
+pub mod plan;
 pub mod render;
 pub mod scene;
 

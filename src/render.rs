@@ -15,11 +15,10 @@ use rayon::prelude::*;
 
 use crate::film::Film;
 use crate::integrator::SurfacePoint;
-use crate::integrator::path::{self, Counters, PathSettings};
-use crate::light::LineSampling;
+use crate::integrator::path::{self, Counters};
 use crate::math::rng::SampleRng;
+use crate::plan::Plan;
 use crate::scene::Scene;
-use crate::scene::desc::LineSamplingChoice;
 
 /// How to run a render.
 #[derive(Clone, Debug)]
@@ -73,24 +72,12 @@ pub struct RenderResult {
     pub stats: RenderStats,
 }
 
-/// The integrator settings a scene's [render] keys choose.
-pub fn path_settings(scene: &Scene) -> PathSettings {
-    PathSettings {
-        max_depth: scene.render.max_depth,
-        line_sampling: match scene.render.line_sampling {
-            LineSamplingChoice::Uniform => LineSampling::Uniform,
-            LineSamplingChoice::SolidAngle | LineSamplingChoice::Auto => LineSampling::SolidAngle,
-        },
-        rr_start: 3,
-    }
-}
-
 /// One sample of one pixel: the camera ray through a jittered point (the centre when the
 /// scene asks for one sample per pixel) and its radiance.
 #[inline]
 pub fn sample_pixel(
     scene: &Scene,
-    settings: &PathSettings,
+    plan: &Plan,
     x: usize,
     y: usize,
     sample: u64,
@@ -105,7 +92,7 @@ pub fn sample_pixel(
         (rng.f64(), rng.f64())
     };
     let ray = scene.camera.ray(x as f64 + u, y as f64 + v, w, h);
-    let l = path::radiance(scene, settings, ray, &mut rng, c);
+    let l = path::radiance(scene, plan, ray, &mut rng, c);
     [f64::from(l.x), f64::from(l.y), f64::from(l.z)]
 }
 
@@ -149,7 +136,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> 
 fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> RenderResult {
     let start = Instant::now();
     let (w, h) = (scene.render.width as usize, scene.render.height as usize);
-    let settings = path_settings(scene);
+    let plan = Plan::of(scene);
     let mut film = Film::new(w, h);
     let total = opts.samples.end.saturating_sub(opts.samples.start);
 
@@ -181,7 +168,7 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
                 let mut c = Counters::default();
                 for (x, px) in row.iter_mut().enumerate() {
                     for s in first..first + n {
-                        px.add(sample_pixel(scene, &settings, x, y, s, &mut c));
+                        px.add(sample_pixel(scene, &plan, x, y, s, &mut c));
                     }
                 }
                 closest.fetch_add(c.closest, Ordering::Relaxed);

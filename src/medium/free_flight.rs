@@ -104,7 +104,7 @@ impl Medium {
                     method == FreeFlightMethod::DeltaTracking,
                     "{method:?}: closed form on a noise medium, or a march step that is not positive"
                 );
-                let hit = self.track(o, d, t0, t1, rng, |t, ratio, rng| {
+                let hit = self.track(o, d, t0, t1, rng, 1.0, |t, ratio, rng| {
                     if rng() < ratio {
                         ControlFlow::Break(t)
                     } else {

@@ -54,6 +54,12 @@ pub enum TransmittanceEstimator {
     DeltaTracking,
 }
 
+/// The factor by which ratio tracking raises its majorant above the density's bound. With
+/// the bound itself, a medium without noise (where the bound is the density) would make
+/// ratio tracking a 0-or-1 estimate; with a majorant mu > sigma the estimate is
+/// (1 - sigma/mu)^K, K Poisson, whose second moment exp(-(2 sigma - sigma^2/mu) L) falls as mu
+/// rises: 2 gives exp(-1.5 sigma L) against exp(-sigma L), for twice the tentative collisions.
+pub(crate) const RATIO_BOOST: f64 = 2.0;
 /// Majorant optical depth left below which tracking switches to the envelope-shaped majorant.
 const TAIL_TAU: f64 = 1.0;
 /// Optical depth bound left at which ray marching of an infinite interval stops.
@@ -113,7 +119,7 @@ impl Medium {
                 self.ratio_tracking(o, d, t0, t1, rng)
             }
             TransmittanceEstimator::DeltaTracking => {
-                let collided = self.track(o, d, t0, t1, rng, |t, ratio, rng| {
+                let collided = self.track(o, d, t0, t1, rng, 1.0, |t, ratio, rng| {
                     if rng() < ratio {
                         ControlFlow::Break(t)
                     } else {
@@ -135,7 +141,7 @@ impl Medium {
         rng: &mut impl FnMut() -> f64,
     ) -> f64 {
         let mut weight = 1.0;
-        let stopped = self.track(o, d, t0, t1, rng, |_, ratio, rng| {
+        let stopped = self.track(o, d, t0, t1, rng, RATIO_BOOST, |_, ratio, rng| {
             weight *= 1.0 - ratio;
             if weight < ROULETTE_WEIGHT {
                 if rng() * ROULETTE_WEIGHT >= weight {
@@ -151,6 +157,9 @@ impl Medium {
     /// Tentative collisions on `[t0, t1]` (clipped, `t1` may be `+inf` if the envelope optical depth is finite),
     /// in order, against the piecewise majorant. `collide(t, sigma_t / majorant, rng)` decides at each; the first
     /// `Break` ends the walk and is returned, `None` if the walk passed `t1`.
+    /// `boost` >= 1 multiplies the majorant: 1 for delta tracking and free flight, more for
+    /// ratio tracking, whose variance falls as the majorant rises (see [`RATIO_BOOST`]).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn track<B, R: FnMut() -> f64>(
         &self,
         o: DVec3,
@@ -158,10 +167,11 @@ impl Medium {
         t0: f64,
         t1: f64,
         rng: &mut R,
+        boost: f64,
         mut collide: impl FnMut(f64, f64, &mut R) -> ControlFlow<B>,
     ) -> Option<B> {
         let speed = d.length();
-        let scale = self.noise_max();
+        let scale = self.noise_max() * boost;
         // Exponent change of the envelope per unit t
         let dk_dt = (self.falloff * d.y).abs();
         let mut t = t0;
@@ -206,7 +216,7 @@ impl Medium {
             if t_end <= t {
                 t_end = t1;
             }
-            let major = self.majorant(o, d, t, t_end);
+            let major = self.majorant(o, d, t, t_end) * boost;
             let major_t = major * speed;
             loop {
                 let room = major_t * (t_end - t);

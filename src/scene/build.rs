@@ -16,6 +16,7 @@ use crate::camera::Camera;
 use crate::geometry::{Accel, SphereInstance, Triangle};
 use crate::light::{Light, LineLight, PointLight, SpotLight};
 use crate::material::Material;
+use crate::medium::{Medium, NoiseParams};
 
 /// A scene ready to render.
 pub struct Scene {
@@ -29,7 +30,10 @@ pub struct Scene {
     pub spheres: Vec<SphereInstance>,
     pub accel: Accel,
     pub lights: Vec<Light>,
+    /// The [medium] as written (the raster model reads its keys).
     pub medium: Option<MediumDesc>,
+    /// The participating medium the path integrator traces.
+    pub volume: Option<Medium>,
     pub raster: RasterDesc,
     /// The scene file as the user named it, and its content hash.
     pub file: PathBuf,
@@ -50,10 +54,6 @@ impl Scene {
     /// Builds a described scene (after any command-line overrides of `desc.render`).
     pub fn build(desc: &SceneDesc) -> Result<Scene, SceneError> {
         let mut notes = Vec::new();
-        if let Some(m) = &desc.medium {
-            let _ = m;
-            return Err(desc.error_at(0, "[medium] is not supported yet: participating media arrive with the media issue; remove [medium] to render the surfaces"));
-        }
         if desc.render.integrator == super::desc::IntegratorKind::Raster {
             return Err(desc.error_at(0, "integrator = \"raster\" is not supported yet: the rasterizer's model arrives with its own issue; use \"path\""));
         }
@@ -199,6 +199,7 @@ impl Scene {
             accel,
             lights,
             medium: desc.medium.clone(),
+            volume: desc.medium.as_ref().map(build_medium),
             raster: desc.raster.clone(),
             file: desc.file.clone(),
             hash: desc.hash.clone(),
@@ -210,6 +211,23 @@ impl Scene {
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()
     }
+}
+
+fn build_medium(m: &MediumDesc) -> Medium {
+    Medium::new(
+        m.density,
+        m.falloff,
+        m.base_height,
+        m.albedo,
+        m.g,
+        m.bounds,
+        m.noise.map(|n| NoiseParams {
+            frequency: n.frequency,
+            amplitude: n.amplitude,
+            octaves: n.octaves,
+            seed: n.seed,
+        }),
+    )
 }
 
 fn build_light(l: &LightDesc) -> Light {

@@ -68,6 +68,7 @@ pub fn z_scores(
     exact_tol: f64,
 ) -> (f64, f64, usize) {
     let (mut max_z, mut sum_z, mut n) = (0.0f64, 0.0, 0usize);
+    let mut worst = String::new();
     for (i, (p, (e, floor_var))) in r.film.pixels.iter().zip(expected).enumerate() {
         let var = p.var_of_mean();
         for c in 0..3 {
@@ -86,10 +87,24 @@ pub fn z_scores(
                 continue;
             }
             let z = d / v.sqrt();
+            if z.abs() > max_z {
+                worst = format!(
+                    "pixel {i} ({}, {}): {} vs {} (sd {:.3e}, n {})",
+                    i % r.film.width,
+                    i / r.film.width,
+                    p.mean[c],
+                    e[c],
+                    v.sqrt(),
+                    p.n
+                );
+            }
             max_z = max_z.max(z.abs());
             sum_z += z;
             n += 1;
         }
+    }
+    if max_z > 5.0 {
+        eprintln!("largest z {max_z:.2} at {worst}");
     }
     (max_z, if n > 0 { sum_z / n as f64 } else { 0.0 }, n)
 }
@@ -106,4 +121,61 @@ pub fn assert_z(label: &str, (max_z, mean_z, n): (f64, f64, usize), limit: f64) 
         mean_z.abs() < 5.0 / (n as f64).sqrt(),
         "{label}: mean z = {mean_z:.4} over {n} values: a bias"
     );
+}
+
+/// `n` samples of the path integrator along each fixed ray (no pixel jitter): per-ray
+/// statistics, for tests whose oracle is an integral along one ray.
+pub fn ray_stats(
+    scene: &Scene,
+    rays: &[verity::geometry::Ray],
+    n: u64,
+) -> Vec<verity::film::PixelStats> {
+    use rayon::prelude::*;
+    let plan = verity::plan::Plan::of(scene);
+    rays.par_iter()
+        .enumerate()
+        .map(|(i, ray)| {
+            let mut stats = verity::film::PixelStats::default();
+            let mut c = verity::integrator::path::Counters::default();
+            for s in 0..n {
+                let mut rng = verity::math::rng::SampleRng::new(scene.render.seed, i as u64, s);
+                let l = verity::integrator::path::radiance(scene, &plan, *ray, &mut rng, &mut c);
+                stats.add([f64::from(l.x), f64::from(l.y), f64::from(l.z)]);
+            }
+            stats
+        })
+        .collect()
+}
+
+/// z-test of per-ray statistics against expected values (same rules as [`z_scores`]);
+/// `sample_var`, when given, is the oracle's own variance of one sample per ray: a floor
+/// for rays whose rare contributions all missed (estimated variance 0, truth not 0).
+pub fn z_rays(
+    stats: &[verity::film::PixelStats],
+    expected: &[f64],
+    sample_var: Option<&[f64]>,
+    exact_tol: f64,
+) -> (f64, f64, usize) {
+    let (mut max_z, mut sum_z, mut n) = (0.0f64, 0.0, 0usize);
+    for (i, (s, e)) in stats.iter().zip(expected).enumerate() {
+        let floor = sample_var.map_or(0.0, |v| v[i] / s.n as f64);
+        let v = s.var_of_mean()[0].max(floor).max((1e-6 * e).powi(2));
+        let d = s.mean[0] - e;
+        if v <= 0.0 {
+            assert!(
+                d.abs() <= exact_tol * e.abs().max(1e-12),
+                "ray {i}: {} vs exact {e}",
+                s.mean[0]
+            );
+            continue;
+        }
+        let z = d / v.sqrt();
+        if z.abs() > 5.0 {
+            eprintln!("ray {i}: {} vs {e} (z {z:.2})", s.mean[0]);
+        }
+        max_z = max_z.max(z.abs());
+        sum_z += z;
+        n += 1;
+    }
+    (max_z, if n > 0 { sum_z / n as f64 } else { 0.0 }, n)
 }
