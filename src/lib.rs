@@ -11,6 +11,7 @@
 // Per-channel loops over [f64; 3] read better indexed.
 #![allow(clippy::needless_range_loop)]
 
+pub mod analytic;
 pub mod camera;
 pub mod compare;
 pub mod film;
@@ -23,5 +24,6 @@ pub mod math;
 pub mod output;
 pub mod render;
 pub mod scene;
+pub mod validate;
 
 pub use scene::{Scene, SceneDesc, SceneError};

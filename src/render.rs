@@ -16,10 +16,11 @@ use rayon::prelude::*;
 use crate::film::Film;
 use crate::integrator::SurfacePoint;
 use crate::integrator::path::{self, Counters, PathSettings};
+use crate::integrator::raster::{self, RasterSettings};
 use crate::light::LineSampling;
 use crate::math::rng::SampleRng;
 use crate::scene::Scene;
-use crate::scene::desc::LineSamplingChoice;
+use crate::scene::desc::{IntegratorKind, LineSamplingChoice};
 
 /// How to run a render.
 #[derive(Clone, Debug)]
@@ -85,12 +86,30 @@ pub fn path_settings(scene: &Scene) -> PathSettings {
     }
 }
 
+/// The integrator a scene's `integrator` key chooses, with its settings.
+#[derive(Clone, Debug)]
+pub enum Settings {
+    Path(PathSettings),
+    Raster(RasterSettings),
+}
+
+impl Settings {
+    /// The settings of the scene's integrator.
+    pub fn of(scene: &Scene) -> Settings {
+        match scene.render.integrator {
+            IntegratorKind::Path => Settings::Path(path_settings(scene)),
+            IntegratorKind::Raster => Settings::Raster(RasterSettings::of(scene)),
+        }
+    }
+}
+
 /// One sample of one pixel: the camera ray through a jittered point (the centre when the
-/// scene asks for one sample per pixel) and its radiance.
+/// scene asks for one sample per pixel) and its radiance by the scene's integrator. Both
+/// integrators see the same ray for the same (seed, pixel, sample).
 #[inline]
 pub fn sample_pixel(
     scene: &Scene,
-    settings: &PathSettings,
+    settings: &Settings,
     x: usize,
     y: usize,
     sample: u64,
@@ -105,8 +124,13 @@ pub fn sample_pixel(
         (rng.f64(), rng.f64())
     };
     let ray = scene.camera.ray(x as f64 + u, y as f64 + v, w, h);
-    let l = path::radiance(scene, settings, ray, &mut rng, c);
-    [f64::from(l.x), f64::from(l.y), f64::from(l.z)]
+    match settings {
+        Settings::Path(s) => {
+            let l = path::radiance(scene, s, ray, &mut rng, c);
+            [f64::from(l.x), f64::from(l.y), f64::from(l.z)]
+        }
+        Settings::Raster(s) => raster::radiance(scene, s, ray, c).to_array(),
+    }
 }
 
 fn aovs(scene: &Scene) -> Aovs {
@@ -149,7 +173,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> 
 fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> RenderResult {
     let start = Instant::now();
     let (w, h) = (scene.render.width as usize, scene.render.height as usize);
-    let settings = path_settings(scene);
+    let settings = Settings::of(scene);
     let mut film = Film::new(w, h);
     let total = opts.samples.end.saturating_sub(opts.samples.start);
 
@@ -228,6 +252,10 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
 /// computes, except the sample range.
 pub fn settings_fingerprint(scene: &Scene) -> String {
     let r = &scene.render;
+    let raster = match r.integrator {
+        IntegratorKind::Path => String::new(),
+        IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
+    };
     format!(
         "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?}",
         r.width,
@@ -240,5 +268,5 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.march_step,
         r.medium_sampling,
         r.line_sampling
-    )
+    ) + &raster
 }

@@ -2,6 +2,7 @@
 //! (scene, plan, pixel, sample index).
 
 pub mod path;
+pub mod raster;
 pub mod surface;
 
 pub use surface::SurfacePoint;

@@ -54,9 +54,6 @@ impl Scene {
             let _ = m;
             return Err(desc.error_at(0, "[medium] is not supported yet: participating media arrive with the media issue; remove [medium] to render the surfaces"));
         }
-        if desc.render.integrator == super::desc::IntegratorKind::Raster {
-            return Err(desc.error_at(0, "integrator = \"raster\" is not supported yet: the rasterizer's model arrives with its own issue; use \"path\""));
-        }
 
         let mut materials: Vec<Material> = desc
             .materials

@@ -1,0 +1,1 @@
+//! `verity validate` (in progress).
