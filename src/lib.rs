@@ -21,6 +21,7 @@ pub mod integrator;
 pub mod light;
 pub mod material;
 pub mod math;
+pub mod medium;
 pub mod output;
 pub mod render;
 pub mod scene;
