@@ -330,9 +330,21 @@ mod tests {
         exact: f64,
         seed: u64,
     ) -> f64 {
+        z_score_n(m, (o, d, t_max), est, exact, seed, 20_000)
+    }
+
+    /// The same with `n` samples.
+    fn z_score_n(
+        m: &Medium,
+        (o, d, t_max): (DVec3, DVec3, f64),
+        est: TransmittanceEstimator,
+        exact: f64,
+        seed: u64,
+        n: usize,
+    ) -> f64 {
         let mut rng = Rng::new(seed);
         let mut u = rng.closure();
-        let xs: Vec<f64> = (0..20_000)
+        let xs: Vec<f64> = (0..n)
             .map(|_| m.transmittance(o, d, t_max, est, &mut u))
             .collect();
         let (mean, se) = mean_and_stderr(&xs);
@@ -429,6 +441,25 @@ mod tests {
             300,
         );
         assert!(z.abs() < 4.0, "ratio tracking to infinity z={z}");
+    }
+
+    #[test]
+    fn ratio_tracking_roulette_is_unbiased() {
+        // T ~ 2e-5: ratio-tracking weights fall below the roulette threshold on most rays. The estimator is
+        // skewed (relative deviation ~18 per ray), hence the larger sample count
+        let noise = NoiseParams {
+            frequency: 0.8,
+            amplitude: 0.7,
+            octaves: 3,
+            seed: 4,
+        };
+        let m = Medium::new(1.0, 0.0, 0.0, DVec3::ONE, 0.0, None, Some(noise));
+        let (o, d, t_max) = (DVec3::ZERO, DVec3::new(1.0, 0.1, 0.2).normalize(), 11.0);
+        let exact = t_quadrature(&m, o, d, t_max);
+        assert!(exact < 1e-4 && exact > 1e-6, "T={exact}");
+        let est = TransmittanceEstimator::RatioTracking;
+        let z = z_score_n(&m, (o, d, t_max), est, exact, 400, 200_000);
+        assert!(z.abs() < 4.0, "ratio tracking with roulette z={z}");
     }
 
     /// The least-squares slope of ln(err) against ln(step).
