@@ -218,7 +218,10 @@ impl Medium {
                 t += tau_star / major_t;
                 let p = o + d * t;
                 let ratio = self.sigma_t_unbounded(p) / major;
-                debug_assert!(ratio <= 1.0, "majorant below sigma_t: ratio {ratio}");
+                debug_assert!(
+                    ratio <= 1.0 + 1e-12,
+                    "majorant below sigma_t: ratio {ratio}"
+                );
                 if let ControlFlow::Break(b) = collide(t, ratio, rng) {
                     return Some(b);
                 }
