@@ -1,4 +1,4 @@
-//! The `verity` command line: render, compare (and, as they arrive, validate, bench, merge).
+//! The `verity` command line: render, compare, validate (and, as they arrive, bench, merge).
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use std::path::{Path, PathBuf};
@@ -30,6 +30,30 @@ enum Command {
     Render(RenderArgs),
     /// Compare an image against a reference: metrics, heatmap, CI thresholds.
     Compare(verity::compare::CompareArgs),
+    /// Render ground truth and the raster model of a scene and report what each
+    /// approximation costs (DIR/report.md, report.json, one PNG per row, path.exr, raster.exr).
+    Validate(ValidateArgs),
+}
+
+#[derive(Args, Debug)]
+struct ValidateArgs {
+    /// The scene file (TOML); without it, the embedded showcase scene.
+    scene: Option<PathBuf>,
+    /// The output folder. Default: SCENE-validate in the current folder.
+    #[arg(short, long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    /// Samples per pixel of every render (overrides [render] spp).
+    #[arg(long, value_name = "N")]
+    spp: Option<u32>,
+    /// Image width in pixels (overrides [render] width).
+    #[arg(long, value_name = "W")]
+    width: Option<u32>,
+    /// Image height in pixels (overrides [render] height).
+    #[arg(long, value_name = "H")]
+    height: Option<u32>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
 }
 
 #[derive(Args, Debug)]
@@ -158,11 +182,56 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+fn cmd_validate(a: &ValidateArgs) -> Result<()> {
+    let mut desc = load_desc(a.scene.as_deref())?;
+    if let Some(s) = positive("spp", a.spp, 1 << 24)? {
+        desc.render.spp = s;
+    }
+    if let Some(w) = positive("width", a.width, 16384)? {
+        desc.render.width = w;
+    }
+    if let Some(h) = positive("height", a.height, 16384)? {
+        desc.render.height = h;
+    }
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    let out_dir = match &a.output {
+        Some(o) => o.clone(),
+        None => {
+            let stem = match &a.scene {
+                Some(p) => p
+                    .file_stem()
+                    .context("the scene path has no file name")?
+                    .to_string_lossy()
+                    .into_owned(),
+                None => "showcase".into(),
+            };
+            PathBuf::from(format!("{stem}-validate"))
+        }
+    };
+    let opts = verity::validate::ValidateOptions {
+        out_dir: out_dir.clone(),
+        threads: a.threads,
+        progress: true,
+    };
+    let report = verity::validate::validate(&desc, &opts, &AtomicBool::new(false))?;
+    print!("{}", verity::validate::markdown_table(&report));
+    for n in &report.notes {
+        println!("note: {n}");
+    }
+    println!();
+    println!("wrote {}/report.md, report.json, path.exr, raster.exr and one PNG per row", out_dir.display());
+    println!("{}", verity::validate::hint(&out_dir));
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(a) => cmd_render(a),
         Command::Compare(a) => return ExitCode::from(verity::compare::run(a) as u8),
+        Command::Validate(a) => cmd_validate(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

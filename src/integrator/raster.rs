@@ -57,6 +57,7 @@ use glam::{DVec3, Vec3};
 
 use super::SurfacePoint;
 use super::path::Counters;
+use crate::analytic::fog::{optical_depth_exponential, optical_depth_uniform, quilez_blend};
 use crate::analytic::light::{
     clip_segment_above_plane, closest_point_on_segment, segment_irradiance_unclipped,
 };
@@ -157,22 +158,84 @@ pub fn radiance(scene: &Scene, s: &RasterSettings, ray: Ray, c: &mut Counters) -
     fogged(s, shaded, eye, d, dist)
 }
 
-/// C_shaded blended with the fog colour over the eye's leg o + t d, t in [0, len].
+/// C_shaded blended with the fog colour over the eye's leg o + t d (d unit), t in [0, len]
+/// (len may be infinite).
 fn fogged(s: &RasterSettings, shaded: DVec3, o: DVec3, d: DVec3, len: f64) -> DVec3 {
-    let _ = (o, d, len);
-    match &s.fog {
-        None => shaded,
-        Some(_) => unimplemented!("fog arrives with the medium branch's closed forms"),
+    let Some(fog) = &s.fog else {
+        return shaded;
+    };
+    let w_fog = fog.fog_weight(fog.optical_depth(o, d, len));
+    shaded * (1.0 - w_fog) + s.fog_color * w_fog
+}
+
+/// The transmittance exp(-tau) of the fog from p to q (1 without fog).
+fn transmittance(s: &RasterSettings, p: DVec3, q: DVec3) -> f64 {
+    let Some(fog) = &s.fog else {
+        return 1.0;
+    };
+    let v = q - p;
+    let len = v.length();
+    if !(len > 0.0) {
+        return 1.0;
+    }
+    (-fog.optical_depth(p, v / len, len)).exp()
+}
+
+impl Fog {
+    /// The optical depth along o + t d (d unit), t in [0, len] (len may be +inf), of the
+    /// part inside the bounds: density * length for distance fog, the closed form of the
+    /// exponential density for height fog.
+    pub fn optical_depth(&self, o: DVec3, d: DVec3, len: f64) -> f64 {
+        let Some((t0, t1)) = clip_to_box(self.bounds, o, d, len) else {
+            return 0.0;
+        };
+        let length = if t1.is_infinite() { t1 } else { t1 - t0 };
+        match self.model {
+            FogModel::Distance => optical_depth_uniform(self.density, length),
+            FogModel::Height { .. } => optical_depth_exponential(
+                self.density,
+                self.falloff,
+                self.base_height,
+                o.y + d.y * t0,
+                d.y,
+                length,
+            ),
+        }
+    }
+
+    /// The weight of the fog colour for optical depth tau: 1 - exp(-tau), or Quilez's fog
+    /// amount min(tau, 1) (tau is his amount: the same integral).
+    pub fn fog_weight(&self, tau: f64) -> f64 {
+        match self.model {
+            FogModel::Height { quilez: true } => quilez_blend(tau),
+            _ => -(-tau).exp_m1(),
+        }
     }
 }
 
-/// The transmittance of the fog from p to q (1 without fog).
-fn transmittance(s: &RasterSettings, p: DVec3, q: DVec3) -> f64 {
-    let _ = (p, q);
-    match &s.fog {
-        None => 1.0,
-        Some(_) => unimplemented!("fog arrives with the medium branch's closed forms"),
+/// The part (t0, t1) of [0, len] of o + t d inside the box (everything without one), or None.
+/// Slab test; a ray parallel to a slab is inside it or never.
+pub fn clip_to_box(bounds: Option<(DVec3, DVec3)>, o: DVec3, d: DVec3, len: f64) -> Option<(f64, f64)> {
+    if !(len > 0.0) {
+        return None;
     }
+    let Some((lo, hi)) = bounds else {
+        return Some((0.0, len));
+    };
+    let (mut t0, mut t1) = (0.0f64, len);
+    for axis in 0..3 {
+        let (oi, di) = (o[axis], d[axis]);
+        if di == 0.0 {
+            if oi < lo[axis] || oi > hi[axis] {
+                return None;
+            }
+            continue;
+        }
+        let (ta, tb) = ((lo[axis] - oi) / di, (hi[axis] - oi) / di);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+    }
+    (t0 < t1).then_some((t0, t1))
 }
 
 /// One light's incident term at p: the direction l (unit) and point it comes from, and the
