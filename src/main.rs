@@ -221,7 +221,10 @@ fn cmd_validate(a: &ValidateArgs) -> Result<()> {
         println!("note: {n}");
     }
     println!();
-    println!("wrote {}/report.md, report.json, path.exr, raster.exr and one PNG per row", out_dir.display());
+    println!(
+        "wrote {}/report.md, report.json, path.exr, raster.exr and one PNG per row",
+        out_dir.display()
+    );
     println!("{}", verity::validate::hint(&out_dir));
     Ok(())
 }

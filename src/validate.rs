@@ -75,8 +75,9 @@ pub struct Row {
     /// The mean of each image per channel.
     pub mean_path: [f64; 3],
     pub mean_raster: [f64; 3],
-    /// (mean raster - mean path) / mean path, channels averaged first (0 when both are 0).
-    pub relative_bias: f64,
+    /// (mean raster - mean path) / mean path, channels averaged first; 0 when both are 0,
+    /// None (null) when only the ground truth is black.
+    pub relative_bias: Option<f64>,
     /// The RMSE the two images' noise alone would give.
     pub noise_rmse: f64,
 }
@@ -157,14 +158,21 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
         let kind = kind_name(l);
         if matches!(l, LightDesc::Line { a, b, .. } if a != b) {
             for (mode, label, slug) in [
-                (RasterLineLight::ClosestPoint, "closest point", "closest-point"),
+                (
+                    RasterLineLight::ClosestPoint,
+                    "closest point",
+                    "closest-point",
+                ),
                 (RasterLineLight::Analytic, "analytic", "analytic"),
             ] {
                 let mut d = alone(k);
                 d.raster.line_light = mode;
                 push(
                     format!("line light {n}, {label}"),
-                    format!("only light {n}, line_light = \"{}\"", slug.replace('-', "_")),
+                    format!(
+                        "only light {n}, line_light = \"{}\"",
+                        slug.replace('-', "_")
+                    ),
                     format!("light-{n}-line-{slug}"),
                     d,
                 );
@@ -289,7 +297,10 @@ pub fn validate(
         let path = render(path_scene, &render_opts(path_scene), interrupted);
         let raster = render(raster_scene, &render_opts(raster_scene), interrupted);
         if i == 0 {
-            for (scene, result, name) in [(path_scene, &path, "path"), (raster_scene, &raster, "raster")] {
+            for (scene, result, name) in [
+                (path_scene, &path, "path"),
+                (raster_scene, &raster, "raster"),
+            ] {
                 let image = output::to_image(scene, result, 0);
                 exr::write_exr(opts.out_dir.join(format!("{name}.exr")), &image)?;
             }
@@ -316,7 +327,8 @@ pub fn validate(
         notes,
     };
     let md_path = opts.out_dir.join("report.md");
-    std::fs::write(&md_path, markdown(&report, &opts.out_dir)).map_err(|e| io_error(&md_path, e))?;
+    std::fs::write(&md_path, markdown(&report, &opts.out_dir))
+        .map_err(|e| io_error(&md_path, e))?;
     let json_path = opts.out_dir.join("report.json");
     let json = serde_json::to_string_pretty(&report).map_err(|e| io_error(&json_path, e))?;
     std::fs::write(&json_path, json + "\n").map_err(|e| io_error(&json_path, e))?;
@@ -335,10 +347,10 @@ fn measure(
     let m = metrics::compute(&r, &p, w, h, None)?;
     let (mean_path, mean_raster) = (mean(&p), mean(&r));
     let avg = |x: [f64; 3]| (x[0] + x[1] + x[2]) / 3.0;
-    let relative_bias = if avg(mean_path) == 0.0 && avg(mean_raster) == 0.0 {
-        0.0
-    } else {
-        avg(mean_raster) / avg(mean_path) - 1.0
+    let relative_bias = match (avg(mean_path), avg(mean_raster)) {
+        (0.0, 0.0) => Some(0.0),
+        (0.0, _) => None,
+        (p, r) => Some(r / p - 1.0),
     };
     // The noise floor: the mean of the two pixel means' variances over pixels and channels.
     let var: f64 = [&path.film, &raster.film]
@@ -427,14 +439,18 @@ pub fn markdown_table(report: &Report) -> String {
     for r in &report.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {:+.2}% | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.name,
             num(r.metrics.rmse),
             num(r.metrics.rel_mse),
             num(r.metrics.max_abs_error),
             num(avg(r.mean_path)),
             num(avg(r.mean_raster)),
-            100.0 * r.relative_bias,
+            r.relative_bias
+                .map_or("n/a (black truth)".to_string(), |b| format!(
+                    "{:+.2}%",
+                    100.0 * b
+                )),
             num(r.noise_rmse),
             r.image
         );

@@ -47,7 +47,12 @@ fn path_and_raster(text: &str) -> (RenderResult, RenderResult) {
 
 /// The model's radiance along one ray.
 fn model(scene: &Scene, ray: Ray) -> DVec3 {
-    raster::radiance(scene, &RasterSettings::of(scene), ray, &mut Counters::default())
+    raster::radiance(
+        scene,
+        &RasterSettings::of(scene),
+        ray,
+        &mut Counters::default(),
+    )
 }
 
 /// The model at the centre of pixel (x, y), and the camera ray's hit on the plane y = 0.
@@ -174,14 +179,20 @@ intensity = 2.0
     // The closest-point model is not exact here: it must be caught by the same test.
     let cp = run(
         &build(
-            &text.replace("line_light = \"analytic\"", "line_light = \"closest_point\""),
+            &text.replace(
+                "line_light = \"analytic\"",
+                "line_light = \"closest_point\"",
+            ),
             IntegratorKind::Raster,
         ),
         None,
     );
     let expected: Vec<([f64; 3], f64)> = cp.film.pixels.iter().map(|p| (p.mean, 0.0)).collect();
     let (max_z, _, _) = z_scores(&path, &expected, 1e-5);
-    assert!(max_z > 20.0, "closest point passed as exact (max z {max_z})");
+    assert!(
+        max_z > 20.0,
+        "closest point passed as exact (max z {max_z})"
+    );
 }
 
 #[test]
@@ -324,9 +335,15 @@ intensity = {intensity}
         assert!(w[1].2 < w[0].2, "the error grows with distance: {scaled:?}");
     }
     let (_, far, _) = scaled[scaled.len() - 1];
-    assert!((far - 0.125).abs() < 0.005, "(ratio - 1) (h/l)^2 = {far} at the farthest h; expected -> 1/8 ({scaled:?})");
+    assert!(
+        (far - 0.125).abs() < 0.005,
+        "(ratio - 1) (h/l)^2 = {far} at the farthest h; expected -> 1/8 ({scaled:?})"
+    );
     let (_, near, _) = scaled[0];
-    assert!(near < 0.125 * 0.6, "near the surface the ratio grows like l/2h, slower than (l/h)^2/8: {scaled:?}");
+    assert!(
+        near < 0.125 * 0.6,
+        "near the surface the ratio grows like l/2h, slower than (l/h)^2/8: {scaled:?}"
+    );
 }
 
 /// f(wo, wi) of the Phong material, written out.
@@ -393,7 +410,10 @@ intensity = 3.0
         let want = term(lp, 4.0) + term(sp, 8.0) * t * t + term(la + ab * s, 3.0) + albedo * env;
         close(&format!("pixel {x},{y}"), got, DVec3::splat(want), 1e-4);
     }
-    assert!(spot_seen >= 2, "the spot light lights {spot_seen} of the points");
+    assert!(
+        spot_seen >= 2,
+        "the spot light lights {spot_seen} of the points"
+    );
 }
 
 const FOG_SCENE_LIGHTS: &str = r#"
@@ -421,25 +441,24 @@ const PIXELS: [(usize, usize); 4] = [(10, 30), (32, 24), (50, 40), (32, 16)];
 #[test]
 fn distance_fog_blends_with_exp_of_density_times_the_euclidean_distance() {
     let (sigma, albedo, env) = (0.15, DVec3::new(0.9, 0.8, 0.7), 0.2);
-    let (fogged, clear) = fog_scenes(
-        &format!("density = {sigma}\nalbedo = [0.9, 0.8, 0.7]"),
-        "",
-    );
+    let (fogged, clear) = fog_scenes(&format!("density = {sigma}\nalbedo = [0.9, 0.8, 0.7]"), "");
     let c_fog = albedo * env;
     for (x, y) in PIXELS {
         let (got, ray, p) = model_at_pixel(&fogged, x, y);
         let (shaded, _, _) = model_at_pixel(&clear, x, y);
         let f = (-sigma * (p - ray.o.as_dvec3()).length()).exp();
-        close(&format!("pixel {x},{y}"), got, shaded * f + c_fog * (1.0 - f), 1e-5);
+        close(
+            &format!("pixel {x},{y}"),
+            got,
+            shaded * f + c_fog * (1.0 - f),
+            1e-5,
+        );
     }
     // A ray that hits nothing: the fog colour over an infinite distance.
     let (got, _, _) = model_at_pixel(&fogged, 32, 0);
     close("miss", got, c_fog, 1e-7);
     // An explicit fog colour replaces albedo * environment.
-    let (explicit, _) = fog_scenes(
-        &format!("density = {sigma}"),
-        "fog_color = [0.0, 1.0, 2.0]",
-    );
+    let (explicit, _) = fog_scenes(&format!("density = {sigma}"), "fog_color = [0.0, 1.0, 2.0]");
     close(
         "explicit fog colour at a miss",
         model_at_pixel(&explicit, 32, 0).0,
@@ -465,7 +484,12 @@ fn fog_is_clipped_to_the_bounds_box() {
         let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3());
         let inside = (p - o).length() - (1.5 - o.y) / d.y;
         let f = (-sigma * inside).exp();
-        close(&format!("pixel {x},{y}"), got, shaded * f + c_fog * (1.0 - f), 1e-5);
+        close(
+            &format!("pixel {x},{y}"),
+            got,
+            shaded * f + c_fog * (1.0 - f),
+            1e-5,
+        );
     }
     // A ray above the box sees no fog at all.
     let up = Ray::new(Vec3::new(0.0, 3.0, 0.0), Vec3::new(0.6, 0.8, 0.0));
@@ -511,7 +535,10 @@ fn height_fog_uses_the_exponential_optical_depth_and_quilez_uses_min_tau_1() {
     }
     // A rising ray that escapes: tau = a exp(-b (y - y0)) / (b d.y).
     let (oy, dy) = (1.0f64, 0.8f64);
-    let up = Ray::new(Vec3::new(0.0, oy as f32, 0.0), Vec3::new(0.6, dy as f32, 0.0));
+    let up = Ray::new(
+        Vec3::new(0.0, oy as f32, 0.0),
+        Vec3::new(0.6, dy as f32, 0.0),
+    );
     let tau = a * (-b * (oy - y0)).exp() / (b * dy);
     let f = (-tau).exp();
     close(
@@ -556,7 +583,10 @@ material = "m"
         let closed = quilez_fog_amount(a, b, oy - y0, 0.0, dist);
         assert!(closed.is_finite() && (closed - amount).abs() <= 1e-15 * amount);
         let textbook = (a / b) * (-oy * b).exp() * (1.0 - (-dist * 0.0 * b).exp()) / 0.0;
-        assert!(textbook.is_nan(), "the textbook form is {textbook} at d.y = 0");
+        assert!(
+            textbook.is_nan(),
+            "the textbook form is {textbook} at d.y = 0"
+        );
         let w = amount.min(1.0);
         close(
             &format!("quilez at density {a}"),
@@ -572,7 +602,10 @@ fn fog_choices_auto_none_and_the_noise_is_ignored() {
     let with = |medium: &str, raster: &str| fog_scenes(medium, raster).0;
     let at = |s: &Scene| PIXELS.map(|(x, y)| model_at_pixel(s, x, y).0);
     // auto = distance when falloff = 0, height otherwise.
-    assert_eq!(at(&with("density = 0.2", "")), at(&with("density = 0.2", "fog = \"distance\"")));
+    assert_eq!(
+        at(&with("density = 0.2", "")),
+        at(&with("density = 0.2", "fog = \"distance\""))
+    );
     let h = "density = 0.2\nfalloff = 0.4";
     assert_eq!(at(&with(h, "")), at(&with(h, "fog = \"height\"")));
     assert_ne!(at(&with(h, "")), at(&with(h, "fog = \"distance\"")));
@@ -581,7 +614,10 @@ fn fog_choices_auto_none_and_the_noise_is_ignored() {
     assert_eq!(at(&with("density = 0.2", "fog = \"none\"")), at(&clear));
     // noise: ignored by the model.
     assert_eq!(
-        at(&with(&format!("{h}\nnoise = {{ amplitude = 0.9, frequency = 2.0 }}"), "")),
+        at(&with(
+            &format!("{h}\nnoise = {{ amplitude = 0.9, frequency = 2.0 }}"),
+            ""
+        )),
         at(&with(h, ""))
     );
 }
@@ -603,15 +639,29 @@ fn light_attenuation_multiplies_each_light_by_the_transmittance_from_the_light()
         let e = 0.6 / PI * 4.0 * v.normalize().y / v.length_squared();
         let f = (-sigma * (p - ray.o.as_dvec3()).length()).exp();
         let t = (-sigma * v.length()).exp();
-        close(&format!("off, pixel {x},{y}"), model_at_pixel(&off, x, y).0, DVec3::splat(e) * f + c_fog * (1.0 - f), 1e-4);
-        close(&format!("on, pixel {x},{y}"), model_at_pixel(&on, x, y).0, DVec3::splat(e * t) * f + c_fog * (1.0 - f), 1e-4);
+        close(
+            &format!("off, pixel {x},{y}"),
+            model_at_pixel(&off, x, y).0,
+            DVec3::splat(e) * f + c_fog * (1.0 - f),
+            1e-4,
+        );
+        close(
+            &format!("on, pixel {x},{y}"),
+            model_at_pixel(&on, x, y).0,
+            DVec3::splat(e * t) * f + c_fog * (1.0 - f),
+            1e-4,
+        );
     }
 }
 
 #[test]
 fn a_raster_render_is_the_model_at_each_pixel_centre_with_one_sample() {
-    let text = plane_scene("albedo = 0.6", POINT_AND_SPOT, "[environment]\nradiance = 0.1")
-        .replace("spp = 16", "spp = 1");
+    let text = plane_scene(
+        "albedo = 0.6",
+        POINT_AND_SPOT,
+        "[environment]\nradiance = 0.1",
+    )
+    .replace("spp = 16", "spp = 1");
     let scene = build(&text, IntegratorKind::Raster);
     let r = run(&scene, Some(2));
     for (i, p) in r.film.pixels.iter().enumerate() {

@@ -37,12 +37,7 @@ pub fn closest_point_on_segment(p: DVec3, a: DVec3, b: DVec3) -> DVec3 {
 /// The part of [a, b] with n.(q - p) >= 0, or None when the whole segment is below the
 /// plane through p with normal n (or touches it only). The order of the ends is kept.
 #[inline]
-pub fn clip_segment_above_plane(
-    p: DVec3,
-    n: DVec3,
-    a: DVec3,
-    b: DVec3,
-) -> Option<(DVec3, DVec3)> {
+pub fn clip_segment_above_plane(p: DVec3, n: DVec3, a: DVec3, b: DVec3) -> Option<(DVec3, DVec3)> {
     let (h0, h1) = (n.dot(a - p), n.dot(b - p));
     match (h0 > 0.0, h1 > 0.0) {
         (true, true) => Some((a, b)),
@@ -151,7 +146,12 @@ mod tests {
     fn segment_irradiance_matches_quadrature_at_hand_picked_points() {
         let cases = [
             // Parallel to the surface, right above p.
-            (DVec3::ZERO, DVec3::Y, DVec3::new(-1.0, 1.0, 0.0), DVec3::new(1.0, 1.0, 0.0)),
+            (
+                DVec3::ZERO,
+                DVec3::Y,
+                DVec3::new(-1.0, 1.0, 0.0),
+                DVec3::new(1.0, 1.0, 0.0),
+            ),
             // Oblique, off to the side, tilted normal.
             (
                 DVec3::new(0.3, 0.0, -0.2),
@@ -160,9 +160,19 @@ mod tests {
                 DVec3::new(1.0, 0.9, -0.8),
             ),
             // Crossing the tangent plane: clipping matters.
-            (DVec3::ZERO, DVec3::Y, DVec3::new(-2.0, -1.0, 0.5), DVec3::new(1.0, 2.0, 0.5)),
+            (
+                DVec3::ZERO,
+                DVec3::Y,
+                DVec3::new(-2.0, -1.0, 0.5),
+                DVec3::new(1.0, 2.0, 0.5),
+            ),
             // Very close to the segment between its ends (the cancelling case).
-            (DVec3::ZERO, DVec3::Y, DVec3::new(-1.0, 1e-3, 0.0), DVec3::new(1.0, 1e-3, 0.0)),
+            (
+                DVec3::ZERO,
+                DVec3::Y,
+                DVec3::new(-1.0, 1e-3, 0.0),
+                DVec3::new(1.0, 1e-3, 0.0),
+            ),
         ];
         for (i, (p, n, a, b)) in cases.into_iter().enumerate() {
             let e = segment_irradiance(p, n, a, b);
@@ -177,7 +187,10 @@ mod tests {
         let (a, b) = (DVec3::new(-1.0, -0.5, 0.0), DVec3::new(2.0, -0.1, 1.0));
         assert_eq!(segment_irradiance(p, n, a, b), 0.0);
         let (a, b) = (DVec3::new(-1.0, 0.5, 0.3), DVec3::new(2.0, 1.5, 1.0));
-        let (e0, e1) = (segment_irradiance(p, n, a, b), segment_irradiance(p, n, b, a));
+        let (e0, e1) = (
+            segment_irradiance(p, n, a, b),
+            segment_irradiance(p, n, b, a),
+        );
         assert!((e0 - e1).abs() <= 1e-15 * e0);
     }
 
@@ -192,7 +205,10 @@ mod tests {
                 DVec3::new(0.5 * l, h, 0.0),
             );
             let want = l / (h * (h * h + 0.25 * l * l).sqrt());
-            assert!((e - want).abs() <= 1e-13 * want, "h {h} l {l}: {e} vs {want}");
+            assert!(
+                (e - want).abs() <= 1e-13 * want,
+                "h {h} l {l}: {e} vs {want}"
+            );
         }
     }
 }

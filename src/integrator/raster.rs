@@ -107,11 +107,17 @@ impl RasterSettings {
     /// The settings of a scene's `[raster]` keys, its `[medium]` and environment.
     pub fn of(scene: &Scene) -> RasterSettings {
         let r = &scene.raster;
-        let fog = scene.medium.as_ref().and_then(|m| Fog::of(m, r.fog, r.height_fog));
+        let fog = scene
+            .medium
+            .as_ref()
+            .and_then(|m| Fog::of(m, r.fog, r.height_fog));
         let env = scene.environment.as_dvec3();
-        let fog_color = r
-            .fog_color
-            .unwrap_or_else(|| scene.medium.as_ref().map_or(DVec3::ZERO, |m| m.albedo * env));
+        let fog_color = r.fog_color.unwrap_or_else(|| {
+            scene
+                .medium
+                .as_ref()
+                .map_or(DVec3::ZERO, |m| m.albedo * env)
+        });
         RasterSettings {
             fog,
             fog_color,
@@ -215,7 +221,12 @@ impl Fog {
 
 /// The part (t0, t1) of [0, len] of o + t d inside the box (everything without one), or None.
 /// Slab test; a ray parallel to a slab is inside it or never.
-pub fn clip_to_box(bounds: Option<(DVec3, DVec3)>, o: DVec3, d: DVec3, len: f64) -> Option<(f64, f64)> {
+pub fn clip_to_box(
+    bounds: Option<(DVec3, DVec3)>,
+    o: DVec3,
+    d: DVec3,
+    len: f64,
+) -> Option<(f64, f64)> {
     if !(len > 0.0) {
         return None;
     }
@@ -309,7 +320,13 @@ fn brdf(m: &Material, wo: Vec3, wi: Vec3, n: Vec3) -> DVec3 {
 }
 
 /// C_shaded at a surface point seen from direction wo.
-fn shade(scene: &Scene, s: &RasterSettings, sp: &SurfacePoint, wo: Vec3, c: &mut Counters) -> DVec3 {
+fn shade(
+    scene: &Scene,
+    s: &RasterSettings,
+    sp: &SurfacePoint,
+    wo: Vec3,
+    c: &mut Counters,
+) -> DVec3 {
     let m = &scene.materials[sp.material as usize];
     let mut col = DVec3::ZERO;
     for light in &scene.lights {

@@ -1,0 +1,258 @@
+//! `verity validate`: the files it writes, its rows, and its numbers against `compare`'s
+//! metrics on the same EXRs.
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+
+use verity::SceneDesc;
+use verity::compare::{CompareOptions, compare_images, load_input};
+use verity::image::exr::read_exr;
+use verity::image::png::read_png_image;
+use verity::validate::{ValidateOptions, validate, variants};
+
+const SCENE: &str = r#"
+[render]
+width = 24
+height = 16
+spp = 4
+max_depth = 2
+[camera]
+eye = [0.0, 3.0, 4.0]
+target = [0.0, 0.0, 0.0]
+fov_y = 60.0
+[environment]
+radiance = 0.1
+[[material]]
+name = "m"
+albedo = 0.6
+[[object]]
+shape = "plane"
+scale = 4.0
+material = "m"
+[[object]]
+shape = "sphere"
+scale = 0.5
+translate = [0.0, 0.5, 0.0]
+material = "m"
+[[light]]
+kind = "point"
+position = [0.5, 1.5, 0.3]
+intensity = 4.0
+[[light]]
+kind = "line"
+a = [-1.5, 0.4, -1.0]
+b = [1.5, 0.4, -1.0]
+intensity = 3.0
+"#;
+
+fn desc(text: &str) -> SceneDesc {
+    SceneDesc::parse(Path::new("small.toml"), Path::new("."), text).unwrap()
+}
+
+fn opts(dir: &Path) -> ValidateOptions {
+    ValidateOptions {
+        out_dir: dir.to_path_buf(),
+        threads: Some(2),
+        progress: false,
+    }
+}
+
+#[test]
+fn validate_writes_every_file_and_its_numbers_are_compares() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("out");
+    let report = validate(&desc(SCENE), &opts(&dir), &AtomicBool::new(false)).unwrap();
+
+    // The rows: whole, the point light, the line light both ways, the environment.
+    let names: Vec<&str> = report.rows.iter().map(|r| r.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "whole model",
+            "light 1 (point) alone",
+            "line light 2, closest point",
+            "line light 2, analytic",
+            "environment alone"
+        ]
+    );
+    assert!(report.notes.iter().any(|n| n.contains("no [medium]")));
+
+    // Every file, and each row's PNG holds two 24x16 images and a heatmap beside them.
+    for f in ["report.md", "report.json", "path.exr", "raster.exr"] {
+        assert!(dir.join(f).is_file(), "{f} is missing");
+    }
+    for r in &report.rows {
+        let png = read_png_image(dir.join(&r.image)).unwrap();
+        assert!(
+            png.width > 3 * 24 && png.height >= 16,
+            "{}: {}x{}",
+            r.image,
+            png.width,
+            png.height
+        );
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("tmp"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+
+    // The whole row's numbers are compare's on the EXRs, raster against path.
+    let (raster, path) = (
+        load_input(dir.join("raster.exr")).unwrap(),
+        load_input(dir.join("path.exr")).unwrap(),
+    );
+    let m = compare_images(&raster, &path, &CompareOptions::default()).unwrap();
+    let whole = &report.rows[0];
+    assert_eq!(whole.metrics, m);
+    assert!(m.rmse > 0.0);
+    let mean = |p: &[[f32; 3]]| {
+        let mut acc = [0.0f64; 3];
+        for v in p {
+            for c in 0..3 {
+                acc[c] += f64::from(v[c]);
+            }
+        }
+        acc.map(|a| a / p.len() as f64)
+    };
+    assert_eq!(whole.mean_path, mean(&path.pixels));
+    assert_eq!(whole.mean_raster, mean(&raster.pixels));
+    let exr = read_exr(dir.join("raster.exr")).unwrap();
+    assert_eq!(exr.meta.integrator, "raster");
+    assert_eq!(
+        read_exr(dir.join("path.exr")).unwrap().meta.integrator,
+        "path"
+    );
+
+    // report.json holds the same numbers; report.md the table and the hint.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), report.rows.len());
+    // (serde_json's default float parsing may differ in the last bit.)
+    for (key, want) in [
+        ("rmse", m.rmse),
+        ("rel_mse", m.rel_mse),
+        ("max_abs_error", m.max_abs_error),
+    ] {
+        let got = rows[0]["metrics"][key].as_f64().unwrap();
+        assert!(
+            (got - want).abs() <= 1e-15 * want,
+            "report.json {key}: {got} vs {want}"
+        );
+    }
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("| whole model |") && md.contains("verity compare shot.png"));
+
+    // The known sign: the closest-point line light overestimates, the analytic one much less.
+    let bias = |name: &str| {
+        report
+            .rows
+            .iter()
+            .find(|r| r.name == name)
+            .unwrap()
+            .relative_bias
+            .unwrap()
+    };
+    assert!(bias("line light 2, closest point") > 0.5);
+    assert!(bias("line light 2, analytic") < bias("line light 2, closest point"));
+}
+
+#[test]
+fn an_exact_scene_validates_to_rounding_error() {
+    // Lambert, one point light, nothing in its way, direct light only: the model is exact,
+    // sample by sample.
+    let text = SCENE
+        .replace("max_depth = 2", "max_depth = 1")
+        .replace("[environment]\nradiance = 0.1\n", "");
+    let text = &text[..text.find("[[object]]\nshape = \"sphere\"").unwrap()];
+    let text =
+        format!("{text}[[light]]\nkind = \"point\"\nposition = [0.5, 1.5, 0.3]\nintensity = 4.0\n");
+    let tmp = tempfile::tempdir().unwrap();
+    let report = validate(&desc(&text), &opts(tmp.path()), &AtomicBool::new(false)).unwrap();
+    assert_eq!(report.rows.len(), 2);
+    for r in &report.rows {
+        assert!(r.metrics.pixels > 0);
+        assert!(
+            r.metrics.max_abs_error < 1e-5 && r.mean_path[0] > 1e-2,
+            "{}: max error {}",
+            r.name,
+            r.metrics.max_abs_error
+        );
+    }
+}
+
+#[test]
+fn fog_rows_follow_the_medium() {
+    let with_medium = format!("{SCENE}[medium]\ndensity = 0.1\n");
+    let (rows, notes) = variants(&desc(&with_medium));
+    let names: Vec<&str> = rows.iter().map(|r| r.name.as_str()).collect();
+    for n in ["fog off", "fog only", "light leg through fog"] {
+        assert!(names.contains(&n), "{n} missing from {names:?}");
+    }
+    assert!(rows.iter().all(|r| r.name == "fog only"
+        || r.name == "whole model"
+        || r.name == "light leg through fog"
+        || r.desc.medium.is_none()));
+    let leg = rows
+        .iter()
+        .find(|r| r.name == "light leg through fog")
+        .unwrap();
+    assert!(leg.desc.raster.light_attenuation);
+    assert!(notes.iter().all(|n| !n.contains("no [medium]")));
+
+    // While build refuses media, validate says why and writes nothing.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("out");
+    match validate(&desc(&with_medium), &opts(&dir), &AtomicBool::new(false)) {
+        Err(e) => {
+            assert!(e.to_string().contains("[medium]"), "{e}");
+            assert!(!dir.exists());
+        }
+        Ok(report) => assert!(report.rows.iter().any(|r| r.name == "fog off")),
+    }
+}
+
+#[test]
+fn the_cli_prints_the_table_and_the_next_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("small.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let dir = tmp.path().join("v");
+    let out = Command::new(env!("CARGO_BIN_EXE_verity"))
+        .args(["validate"])
+        .arg(&scene)
+        .arg("-o")
+        .arg(&dir)
+        .args([
+            "--spp",
+            "2",
+            "--width",
+            "12",
+            "--height",
+            "8",
+            "--threads",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("| row | RMSE | relMSE | max |"), "{stdout}");
+    assert!(stdout.contains("| whole model |"));
+    let hint = format!(
+        "verity compare shot.png {}/raster.exr (shader bugs) and {}/path.exr (approximation error)",
+        dir.display(),
+        dir.display()
+    );
+    assert!(stdout.contains(&hint), "{stdout}");
+    let exr = read_exr(dir.join("path.exr")).unwrap();
+    assert_eq!((exr.width, exr.height), (12, 8));
+    assert_eq!(exr.sample_count.unwrap()[0], 2.0);
+}
