@@ -26,5 +26,6 @@ pub mod output;
 pub mod plan;
 pub mod render;
 pub mod scene;
+pub mod validate;
 
 pub use scene::{Scene, SceneDesc, SceneError};

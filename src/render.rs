@@ -16,9 +16,11 @@ use rayon::prelude::*;
 use crate::film::Film;
 use crate::integrator::SurfacePoint;
 use crate::integrator::path::{self, Counters};
+use crate::integrator::raster::{self, RasterSettings};
 use crate::math::rng::SampleRng;
 use crate::plan::Plan;
 use crate::scene::Scene;
+use crate::scene::desc::IntegratorKind;
 
 /// How to run a render.
 #[derive(Clone, Debug)]
@@ -72,12 +74,30 @@ pub struct RenderResult {
     pub stats: RenderStats,
 }
 
+/// The integrator a scene's `integrator` key chooses, with its per-scene decisions.
+#[derive(Clone, Debug)]
+pub enum Settings {
+    Path(Plan),
+    Raster(RasterSettings),
+}
+
+impl Settings {
+    /// The settings of the scene's integrator.
+    pub fn of(scene: &Scene) -> Settings {
+        match scene.render.integrator {
+            IntegratorKind::Path => Settings::Path(Plan::of(scene)),
+            IntegratorKind::Raster => Settings::Raster(RasterSettings::of(scene)),
+        }
+    }
+}
+
 /// One sample of one pixel: the camera ray through a jittered point (the centre when the
-/// scene asks for one sample per pixel) and its radiance.
+/// scene asks for one sample per pixel) and its radiance by the scene's integrator. Both
+/// integrators see the same ray for the same (seed, pixel, sample).
 #[inline]
 pub fn sample_pixel(
     scene: &Scene,
-    plan: &Plan,
+    settings: &Settings,
     x: usize,
     y: usize,
     sample: u64,
@@ -92,8 +112,13 @@ pub fn sample_pixel(
         (rng.f64(), rng.f64())
     };
     let ray = scene.camera.ray(x as f64 + u, y as f64 + v, w, h);
-    let l = path::radiance(scene, plan, ray, &mut rng, c);
-    [f64::from(l.x), f64::from(l.y), f64::from(l.z)]
+    match settings {
+        Settings::Path(s) => {
+            let l = path::radiance(scene, s, ray, &mut rng, c);
+            [f64::from(l.x), f64::from(l.y), f64::from(l.z)]
+        }
+        Settings::Raster(s) => raster::radiance(scene, s, ray, c).to_array(),
+    }
 }
 
 fn aovs(scene: &Scene) -> Aovs {
@@ -136,7 +161,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> 
 fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> RenderResult {
     let start = Instant::now();
     let (w, h) = (scene.render.width as usize, scene.render.height as usize);
-    let plan = Plan::of(scene);
+    let settings = Settings::of(scene);
     let mut film = Film::new(w, h);
     let total = opts.samples.end.saturating_sub(opts.samples.start);
 
@@ -168,7 +193,17 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
                 let mut c = Counters::default();
                 for (x, px) in row.iter_mut().enumerate() {
                     for s in first..first + n {
-                        px.add(sample_pixel(scene, &plan, x, y, s, &mut c));
+                        let l = sample_pixel(scene, &settings, x, y, s, &mut c);
+                        if l.iter().all(|v| v.is_finite()) {
+                            px.add(l);
+                        } else {
+                            // Never accumulated, never blacked out: counted and reported.
+                            nonfinite_count.fetch_add(1, Ordering::Relaxed);
+                            let mut list = nonfinite.lock().expect("no panics while held");
+                            if list.len() < 16 {
+                                list.push((x, y, s));
+                            }
+                        }
                     }
                 }
                 closest.fetch_add(c.closest, Ordering::Relaxed);
@@ -215,6 +250,10 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
 /// computes, except the sample range.
 pub fn settings_fingerprint(scene: &Scene) -> String {
     let r = &scene.render;
+    let raster = match r.integrator {
+        IntegratorKind::Path => String::new(),
+        IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
+    };
     format!(
         "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?}",
         r.width,
@@ -227,5 +266,5 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.march_step,
         r.medium_sampling,
         r.line_sampling
-    )
+    ) + &raster
 }

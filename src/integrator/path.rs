@@ -181,46 +181,47 @@ pub fn radiance(
             }
             // Direct light scattered along the segment: the equiangular technique.
             eq.clear();
-            if gathers && vol.plan.scatters && vol.plan.sampling != DistanceSampling::FreeFlight {
-                if let Some((t0, t1)) = vol.m.clip(o, d, t_far) {
-                    for &li in &plan.lights {
-                        let light = &scene.lights[li];
-                        let u_aim = rng.f64();
-                        let u_t = rng.f64();
-                        let setup = eq_setup(light, o, d, t0, t1, u_aim);
-                        eq.push(setup);
-                        let Some(e) = setup else { continue };
-                        let Some((t, pdf_t)) = equiangular::sample(o, d, e.t0, e.t1, e.aim, u_t)
-                        else {
-                            continue;
-                        };
-                        let p_eq = pdf_t * e.aim_pdf;
-                        let p = ray.o + ray.d * t as f32;
-                        let w = match vol.plan.sampling {
-                            DistanceSampling::Mis => {
-                                let s = line_s(light, e.aim);
-                                let p_ff = vol.m.free_flight_pdf(o, d, t_far, t)
-                                    * line_point_pdf(light, p.as_dvec3(), s, plan.line_sampling);
-                                power_heuristic(p_eq, p_ff)
-                            }
-                            _ => 1.0,
-                        };
-                        let Some(ls) = aim_sample(light, p, e.aim.as_vec3()) else {
-                            continue;
-                        };
-                        let sigma_s = vol.m.sigma_t(p.as_dvec3()) * vol.m.albedo();
-                        let ph = phase::hg_eval(ls.wi.as_dvec3().dot(d), vol.m.g());
-                        let f = sigma_s * ph * (w / p_eq);
-                        if f.max_element() <= 0.0 {
-                            continue;
+            if gathers
+                && vol.plan.scatters
+                && vol.plan.sampling != DistanceSampling::FreeFlight
+                && let Some((t0, t1)) = vol.m.clip(o, d, t_far)
+            {
+                for &li in &plan.lights {
+                    let light = &scene.lights[li];
+                    let u_aim = rng.f64();
+                    let u_t = rng.f64();
+                    let setup = eq_setup(light, o, d, t0, t1, u_aim);
+                    eq.push(setup);
+                    let Some(e) = setup else { continue };
+                    let Some((t, pdf_t)) = equiangular::sample(o, d, e.t0, e.t1, e.aim, u_t) else {
+                        continue;
+                    };
+                    let p_eq = pdf_t * e.aim_pdf;
+                    let p = ray.o + ray.d * t as f32;
+                    let w = match vol.plan.sampling {
+                        DistanceSampling::Mis => {
+                            let s = line_s(light, e.aim);
+                            let p_ff = vol.m.free_flight_pdf(o, d, t_far, t)
+                                * line_point_pdf(light, p.as_dvec3(), s, plan.line_sampling);
+                            power_heuristic(p_eq, p_ff)
                         }
-                        let tr_cam = vol.tr(o, d, t, rng);
-                        if tr_cam <= 0.0 {
-                            continue;
-                        }
-                        let tr_light = shadow_medium(scene, vol, p, ls.p, rng, c);
-                        l += beta * ls.li * (f * tr_cam * tr_light).as_vec3();
+                        _ => 1.0,
+                    };
+                    let Some(ls) = aim_sample(light, p, e.aim.as_vec3()) else {
+                        continue;
+                    };
+                    let sigma_s = vol.m.sigma_t(p.as_dvec3()) * vol.m.albedo();
+                    let ph = phase::hg_eval(ls.wi.as_dvec3().dot(d), vol.m.g());
+                    let f = sigma_s * ph * (w / p_eq);
+                    if f.max_element() <= 0.0 {
+                        continue;
                     }
+                    let tr_cam = vol.tr(o, d, t, rng);
+                    if tr_cam <= 0.0 {
+                        continue;
+                    }
+                    let tr_light = shadow_medium(scene, vol, p, ls.p, rng, c);
+                    l += beta * ls.li * (f * tr_cam * tr_light).as_vec3();
                 }
             }
 

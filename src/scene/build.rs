@@ -54,9 +54,6 @@ impl Scene {
     /// Builds a described scene (after any command-line overrides of `desc.render`).
     pub fn build(desc: &SceneDesc) -> Result<Scene, SceneError> {
         let mut notes = Vec::new();
-        if desc.render.integrator == super::desc::IntegratorKind::Raster {
-            return Err(desc.error_at(0, "integrator = \"raster\" is not supported yet: the rasterizer's model arrives with its own issue; use \"path\""));
-        }
 
         let mut materials: Vec<Material> = desc
             .materials
