@@ -22,9 +22,11 @@ pub mod light;
 pub mod material;
 pub mod math;
 pub mod medium;
+pub mod merge;
 pub mod output;
 pub mod plan;
 pub mod render;
+pub mod replay;
 pub mod scene;
 pub mod validate;
 

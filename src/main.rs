@@ -1,9 +1,9 @@
-//! The `verity` command line: render, compare, validate (and, as they arrive, bench, merge).
+//! The `verity` command line: render, compare, validate, merge (and, as it arrives, bench).
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
@@ -33,6 +33,22 @@ enum Command {
     /// Render ground truth and the raster model of a scene and report what each
     /// approximation costs (DIR/report.md, report.json, one PNG per row, path.exr, raster.exr).
     Validate(ValidateArgs),
+    /// Merge EXRs of disjoint sample ranges of one render (`render --samples A..B`) into
+    /// OUT.exr and OUT.png, exactly (Chan's update of mean, variance and count).
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// The shards' EXR files (two or more).
+    #[arg(required = true, num_args = 2.., value_name = "SHARD.exr")]
+    inputs: Vec<PathBuf>,
+    /// Output name: writes OUT.exr and OUT.png (a .exr or .png ending is accepted).
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    /// No summary.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 #[derive(Args, Debug)]
@@ -85,6 +101,45 @@ struct RenderArgs {
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
+    /// Render only these sample indices of every pixel, START..END (END exclusive), e.g.
+    /// one shard of a render to `verity merge` later. Default: 0..spp.
+    #[arg(long, value_name = "START..END", value_parser = verity::merge::parse_range)]
+    samples: Option<std::ops::Range<u64>>,
+    /// With --sample: replay that one sample of pixel X,Y exactly as the render computes it,
+    /// print its radiance (and the path integrator's steps) and write nothing.
+    #[arg(long, value_name = "X,Y", value_parser = parse_pixel, requires = "sample")]
+    pixel: Option<(usize, usize)>,
+    /// The sample index to replay with --pixel.
+    #[arg(long, value_name = "N", requires = "pixel")]
+    sample: Option<u64>,
+}
+
+/// Set by the first Ctrl-C (or SIGTERM): the render stops after its current pass and writes.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// First signal: stop after the current pass and write; second: exit at once, writing nothing.
+fn install_interrupt_handler() {
+    let result = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+            eprintln!("\ninterrupted again: exiting without writing");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\ninterrupted: stopping after the current pass and writing the samples done so far (Ctrl-C again to quit without writing)"
+        );
+    });
+    if let Err(e) = result {
+        eprintln!("note: Ctrl-C will not save a partial render: {e}");
+    }
+}
+
+fn parse_pixel(s: &str) -> std::result::Result<(usize, usize), String> {
+    let bad = || format!("`{s}` is not a pixel X,Y (two whole numbers, e.g. 12,7)");
+    let (x, y) = s.split_once(',').ok_or_else(bad)?;
+    Ok((
+        x.trim().parse().map_err(|_| bad())?,
+        y.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
@@ -140,12 +195,18 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
     };
     let opts = RenderOptions {
         threads: a.threads,
-        samples: 0..u64::from(scene.render.spp),
+        samples: a.samples.clone().unwrap_or(0..u64::from(scene.render.spp)),
         progress: !a.quiet,
         time_limit,
     };
-    let interrupted = AtomicBool::new(false);
-    let result = render(&scene, &opts, &interrupted);
+    install_interrupt_handler();
+    if !a.quiet {
+        eprintln!(
+            "rendering {}x{}, samples {}..{} of every pixel (Ctrl-C stops after the current pass and writes what is done)",
+            scene.render.width, scene.render.height, opts.samples.start, opts.samples.end
+        );
+    }
+    let result = render(&scene, &opts, &INTERRUPTED);
     let image = verity::output::to_image(&scene, &result, opts.samples.start);
     let (exr, png) = verity::output::write_outputs(&image, verity::output::encoding(&scene), &out)?;
     if result.stats.nonfinite_samples > 0 {
@@ -169,7 +230,17 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             png.display(),
             scene.render.width,
             scene.render.height,
-            s.spp_done,
+            if s.spp_done == opts.samples.end - opts.samples.start {
+                s.spp_done.to_string()
+            } else {
+                format!(
+                    "{} of {} (samples {}..{})",
+                    s.spp_done,
+                    opts.samples.end - opts.samples.start,
+                    opts.samples.start,
+                    opts.samples.start + s.spp_done
+                )
+            },
             if s.stopped_early {
                 " (stopped early)"
             } else {
@@ -178,6 +249,65 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             s.seconds,
             s.rays() as f64 / s.seconds / 1e6
         );
+    }
+    Ok(())
+}
+
+/// `render --pixel X,Y --sample N`: the sample's radiance (and path), no files.
+fn cmd_replay(a: &RenderArgs) -> Result<()> {
+    let mut desc = load_desc(a.scene.as_deref())?;
+    if let Some(s) = positive("spp", a.spp, 1 << 24)? {
+        desc.render.spp = s;
+    }
+    if let Some(w) = positive("width", a.width, 16384)? {
+        desc.render.width = w;
+    }
+    if let Some(h) = positive("height", a.height, 16384)? {
+        desc.render.height = h;
+    }
+    if let Some(s) = a.seed {
+        desc.render.seed = s;
+    }
+    let scene = Scene::build(&desc)?;
+    let (Some((x, y)), Some(n)) = (a.pixel, a.sample) else {
+        bail!("--pixel X,Y and --sample N go together");
+    };
+    let r = verity::replay::replay(&scene, x, y, n).map_err(anyhow::Error::msg)?;
+    print!("{}", verity::replay::describe(&r));
+    Ok(())
+}
+
+/// `merge A.exr B.exr ... -o OUT`.
+fn cmd_merge(a: &MergeArgs) -> Result<()> {
+    let merged = verity::merge::merge_files(&a.inputs)?;
+    let encoding = verity::merge::recorded_encoding(&merged).unwrap_or_else(|| {
+        eprintln!(
+            "note: the shards record no PNG gamma (rendered before it was recorded): using 2.2"
+        );
+        verity::image::png::Encoding::Gamma(2.2)
+    });
+    let (exr, png) = verity::output::write_outputs(&merged, encoding, &a.output)?;
+    if !a.quiet {
+        let ranges = verity::merge::sample_ranges(&merged).map_err(anyhow::Error::msg)?;
+        let counts = merged.sample_count.as_deref().unwrap_or_default();
+        let (lo, hi) = counts.iter().fold((f32::INFINITY, 0.0f32), |(lo, hi), &c| {
+            (lo.min(c), hi.max(c))
+        });
+        eprintln!(
+            "merged {} files: samples {} ({} to {} per pixel); wrote {} and {}",
+            a.inputs.len(),
+            verity::merge::ranges_text(&ranges),
+            lo,
+            hi,
+            exr.display(),
+            png.display()
+        );
+        if merged.meta.nonfinite_samples > 0 {
+            eprintln!(
+                "warning: the shards left out {} NaN or infinite samples in all (see each shard's warning)",
+                merged.meta.nonfinite_samples
+            );
+        }
     }
     Ok(())
 }
@@ -232,11 +362,15 @@ fn cmd_validate(a: &ValidateArgs) -> Result<()> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Render(a) if a.pixel.is_some() => cmd_replay(a),
         Command::Render(a) => cmd_render(a),
         Command::Compare(a) => return ExitCode::from(verity::compare::run(a) as u8),
         Command::Validate(a) => cmd_validate(a),
+        Command::Merge(a) => cmd_merge(a),
     };
     match result {
+        // Interrupted, and what was done is written: the usual exit status of SIGINT.
+        Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(130),
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

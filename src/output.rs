@@ -73,6 +73,14 @@ pub fn to_image(scene: &Scene, r: &RenderResult, sample_start: u64) -> RenderIma
         "verity.settings".into(),
         crate::render::settings_fingerprint(scene),
     );
+    // The PNG encoding, so that `verity merge` writes the merged PNG the same way.
+    meta.extra.insert(
+        crate::merge::EXTRA_GAMMA.into(),
+        match scene.raster.gamma {
+            GammaDesc::Power(g) => g.to_string(),
+            GammaDesc::Srgb => "srgb".to_string(),
+        },
+    );
     RenderImage {
         width: r.film.width,
         height: r.film.height,

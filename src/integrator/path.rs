@@ -140,13 +140,49 @@ fn shadow_medium(
     vol.tr(p.as_dvec3(), w.as_dvec3(), f64::from(dist), rng)
 }
 
+/// One step of a traced path (`verity render --pixel X,Y --sample N`).
+#[derive(Clone, Debug)]
+pub struct TraceStep {
+    /// What happened, in words and numbers.
+    pub event: String,
+    /// The radiance gathered so far, after this step.
+    pub l: Vec3,
+    /// The path throughput after this step.
+    pub beta: Vec3,
+}
+
 /// The radiance arriving at the camera along `ray`.
 pub fn radiance(
+    scene: &Scene,
+    plan: &Plan,
+    ray: Ray,
+    rng: &mut SampleRng,
+    c: &mut Counters,
+) -> Vec3 {
+    radiance_impl(scene, plan, ray, rng, c, None)
+}
+
+/// [`radiance`], recording every step of the path in `trace`: the same random numbers in
+/// the same order, so the same value.
+pub fn radiance_traced(
+    scene: &Scene,
+    plan: &Plan,
+    ray: Ray,
+    rng: &mut SampleRng,
+    c: &mut Counters,
+    trace: &mut Vec<TraceStep>,
+) -> Vec3 {
+    radiance_impl(scene, plan, ray, rng, c, Some(trace))
+}
+
+#[inline(always)]
+fn radiance_impl(
     scene: &Scene,
     plan: &Plan,
     mut ray: Ray,
     rng: &mut SampleRng,
     c: &mut Counters,
+    mut trace: Option<&mut Vec<TraceStep>>,
 ) -> Vec3 {
     let env = scene.environment;
     let vol = match (&scene.volume, plan.medium) {
@@ -158,6 +194,15 @@ pub fn radiance(
     let mut prev = Prev::Camera;
     let mut events = 0u32;
     let mut eq: Vec<Option<EqSetup>> = Vec::new();
+    // Records a step when tracing (the format is only built then).
+    macro_rules! note {
+        ($($arg:tt)*) => {
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(TraceStep { event: format!($($arg)*), l, beta });
+            }
+        };
+    }
+    note!("ray o={} d={}", ray.o, ray.d);
 
     loop {
         let sp = if plan.has_surfaces {
@@ -166,6 +211,16 @@ pub fn radiance(
         } else {
             None
         };
+        match &sp {
+            Some(s) => note!(
+                "hit at t={} p={} ns={} material {}",
+                s.t,
+                s.p,
+                s.ns,
+                s.material
+            ),
+            None => note!("no surface along the ray"),
+        }
 
         if let Some(vol) = &vol {
             let o = ray.o.as_dvec3();
@@ -175,6 +230,7 @@ pub fn radiance(
             if !vol.plan.scatters {
                 // Absorption only: the segment's transmittance, no collisions.
                 beta *= vol.tr(o, d, t_far, rng) as f32;
+                note!("absorbing medium: throughput times the segment's transmittance");
                 if beta.max_element() <= 0.0 {
                     break;
                 }
@@ -222,6 +278,11 @@ pub fn radiance(
                     }
                     let tr_light = shadow_medium(scene, vol, p, ls.p, rng, c);
                     l += beta * ls.li * (f * tr_cam * tr_light).as_vec3();
+                    note!(
+                        "light {li} ({}) in-scattered at t={t} (equiangular, weight {w}): + {}",
+                        light.kind_name(),
+                        beta * ls.li * (f * tr_cam * tr_light).as_vec3()
+                    );
                 }
             }
 
@@ -240,6 +301,7 @@ pub fn radiance(
                 events += 1;
                 beta *= vol.m.albedo().as_vec3();
                 let p = ray.o + ray.d * t as f32;
+                note!("medium collision {events} at t={t} p={p}");
                 // Direct light at the collision: the free-flight technique.
                 for (k, &li) in plan.lights.iter().enumerate() {
                     let light = &scene.lights[li];
@@ -283,14 +345,22 @@ pub fn radiance(
                     }
                     let tr = shadow_medium(scene, vol, p, ls.p, rng, c);
                     l += contrib * tr as f32;
+                    note!(
+                        "light {li} ({}) at the collision (free flight, weight {w}): + {}",
+                        light.kind_name(),
+                        contrib * tr as f32
+                    );
                 }
                 if events == plan.max_depth {
+                    note!("max_depth {} reached", plan.max_depth);
                     break;
                 }
                 let (wi, _) = phase::hg_sample(d, vol.m.g(), rng.f64(), rng.f64());
                 ray = Ray::new(p, wi.as_vec3());
                 prev = Prev::Medium;
+                note!("phase sample: ray d={}", ray.d);
                 if !roulette(&mut beta, events, plan, rng) {
+                    note!("ended by Russian roulette");
                     break;
                 }
                 continue;
@@ -308,15 +378,20 @@ pub fn radiance(
                     ) as f32,
                 };
                 l += beta * env * w;
+                note!("escaped: environment (weight {w}): + {}", beta * env * w);
+            } else {
+                note!("escaped");
             }
             break;
         };
         if events == plan.max_depth {
+            note!("max_depth {} reached", plan.max_depth);
             break;
         }
         events += 1;
         let material = &scene.materials[sp.material as usize];
         if material.is_black() {
+            note!("black material: the path ends");
             break;
         }
         let wo = -ray.d;
@@ -351,6 +426,9 @@ pub fn radiance(
                     None => 1.0,
                 };
                 l += contrib * tr;
+                note!("light {li} ({}): + {}", light.kind_name(), contrib * tr);
+            } else {
+                note!("light {li} ({}): occluded", light.kind_name());
             }
         }
 
@@ -378,6 +456,10 @@ pub fn radiance(
                             None => 1.0,
                         };
                         l += beta * f * env * (wi.dot(sp.ns) * w * tr / pdf_light);
+                        note!(
+                            "environment towards {wi} (weight {w}): + {}",
+                            beta * f * env * (wi.dot(sp.ns) * w * tr / pdf_light)
+                        );
                     }
                 }
             }
@@ -387,15 +469,19 @@ pub fn radiance(
         let u_lobe = rng.f32();
         let u_dir = rng.f32x2();
         let Some(bs) = material.sample(wo, sp.ns, u_lobe, u_dir) else {
+            note!("no BRDF sample: the path ends");
             break;
         };
         if bs.wi.dot(sp.ng) <= 0.0 {
+            note!("BRDF sample below the geometric surface: the path ends");
             break;
         }
         beta *= bs.f * (bs.wi.dot(sp.ns) / bs.pdf);
         prev = Prev::Surface(bs.pdf, sp.ns);
         ray = sp.spawn(bs.wi);
+        note!("BRDF sample (pdf {}): ray o={} d={}", bs.pdf, ray.o, ray.d);
         if !roulette(&mut beta, events, plan, rng) {
+            note!("ended by Russian roulette");
             break;
         }
         if events == plan.max_depth && !plan.has_environment {
