@@ -55,9 +55,9 @@ pub const EXTRA_RAYS: &str = "verity.rays";
 /// Why shards cannot be merged; every message names the files.
 #[derive(Debug, thiserror::Error)]
 pub enum MergeError {
-    /// A file could not be read.
-    #[error(transparent)]
-    Read(#[from] ImageError),
+    /// A file could not be read (the message names it).
+    #[error("{0}")]
+    Read(ImageError),
     /// Fewer than two files.
     #[error("merge needs at least two EXR files, got {0}")]
     TooFew(usize),
@@ -93,6 +93,12 @@ pub enum MergeError {
         /// The first overlap found.
         overlap: Range<u64>,
     },
+}
+
+impl From<ImageError> for MergeError {
+    fn from(e: ImageError) -> Self {
+        MergeError::Read(e)
+    }
 }
 
 /// "0..32,48..64".
