@@ -569,7 +569,15 @@ mod tests {
             },
             &["overlap", "4..8", "0..8", "4..16"],
         );
-        case(&|b| b.sample_count = None, &["SampleCount"]);
+        let mut b = shard(8..16, value);
+        b.sample_count = None;
+        let err = merge_images(&named(vec![a.clone(), b]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("s1.exr") && err.contains("SampleCount"),
+            "{err}"
+        );
         assert!(matches!(
             merge_images(&named(vec![a.clone()])),
             Err(MergeError::TooFew(1))
