@@ -25,12 +25,20 @@
 
 pub use crate::analytic::fog::optical_depth_exponential as optical_depth;
 
-/// The envelope density at height `y`, 1/m.
+/// The largest extinction coefficient a finite height gets, 1/m. Far below `base_height`
+/// a steep falloff would overflow to infinity (`1e4 * exp(1e3 * 1e4)`), and infinity makes
+/// NaN of every product with a transmittance of 0 and every majorant ratio; at 1e100 per
+/// metre the medium is as opaque as infinity over any length above 1e-97 m.
+pub const SIGMA_MAX: f64 = 1e100;
+
+/// The envelope density at height `y`, 1/m (at most [`SIGMA_MAX`] at a finite height; the
+/// limit, 0 or infinity, at an infinite one).
 pub fn envelope(density: f64, falloff: f64, base_height: f64, y: f64) -> f64 {
     if falloff == 0.0 {
         density
     } else {
-        density * (-falloff * (y - base_height)).exp()
+        let e = density * (-falloff * (y - base_height)).exp();
+        if y.is_finite() { e.min(SIGMA_MAX) } else { e }
     }
 }
 
@@ -136,6 +144,9 @@ mod tests {
     #[test]
     fn envelope_values() {
         assert_eq!(envelope(0.3, 0.0, 5.0, 1e300), 0.3);
+        // Overflow is capped at finite heights, not at infinite ones.
+        assert_eq!(envelope(1e4, 1e3, 1e4, 0.0), SIGMA_MAX);
+        assert_eq!(envelope(1e4, 1e3, 0.0, f64::NEG_INFINITY), f64::INFINITY);
         assert!((envelope(0.3, 0.5, 1.0, 3.0) - 0.3 * (-1.0f64).exp()).abs() < 1e-16);
     }
 }

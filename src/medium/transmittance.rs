@@ -64,6 +64,8 @@ pub(crate) const RATIO_BOOST: f64 = 2.0;
 const TAIL_TAU: f64 = 1.0;
 /// Optical depth bound left at which ray marching of an infinite interval stops.
 const MARCH_TAIL_TAU: f64 = 1e-9;
+/// Majorant optical depth of a piece below which tracking switches to the envelope-shaped majorant.
+const THIN_PIECE_TAU: f64 = 1e-3;
 /// Ratio-tracking weight below which Russian roulette starts.
 const ROULETTE_WEIGHT: f64 = 1e-4;
 /// exp(-745) is below the smallest subnormal: optical depths beyond this give T = 0 exactly.
@@ -177,7 +179,23 @@ impl Medium {
         let mut t = t0;
         let mut tau_star = exp1(rng);
         while t < t1 {
-            if scale * self.envelope_tau(o, d, t, t1) <= TAIL_TAU {
+            // A piece over which the envelope changes by at most a factor e
+            let mut t_end = if dk_dt == 0.0 {
+                t1
+            } else {
+                (t + 1.0 / dk_dt).min(t1)
+            };
+            if t_end <= t {
+                t_end = t1;
+            }
+            let major = self.majorant(o, d, t, t_end) * boost;
+            let major_t = major * speed;
+            // The tail, or a piece so thin that walking piece by piece would take millions
+            // of them (a ray descending from far above steep fog): the envelope-shaped
+            // majorant, exact anywhere, takes over.
+            if major_t * (t_end - t) < THIN_PIECE_TAU
+                || scale * self.envelope_tau(o, d, t, t1) <= TAIL_TAU
+            {
                 // Tail: the majorant is (1 + amplitude) * envelope, collisions by closed-form inversion
                 loop {
                     let y = o.y + d.y * t;
@@ -207,17 +225,6 @@ impl Medium {
                     tau_star = exp1(rng);
                 }
             }
-            // A piece over which the envelope changes by at most a factor e
-            let mut t_end = if dk_dt == 0.0 {
-                t1
-            } else {
-                (t + 1.0 / dk_dt).min(t1)
-            };
-            if t_end <= t {
-                t_end = t1;
-            }
-            let major = self.majorant(o, d, t, t_end) * boost;
-            let major_t = major * speed;
             loop {
                 let room = major_t * (t_end - t);
                 if tau_star >= room {
@@ -256,29 +263,75 @@ impl Medium {
     ) -> ControlFlow<Option<B>, f64> {
         let speed = d.length();
         debug_assert!(step > 0.0 && step.is_finite(), "march step {step}");
-        let h = step / speed;
+        // Where sigma_t is constant along the ray (uniform, or a horizontal ray through
+        // height fog, without noise) every step size gives the same, exact result: one
+        // step. Otherwise a thin start is skipped, up to where the bound on its optical
+        // depth reaches MARCH_TAIL_TAU (a ray descending from far above steep fog).
+        let constant = self.noise.is_none() && (self.falloff == 0.0 || d.y == 0.0);
+        let t0 = if constant {
+            t0
+        } else {
+            self.march_start(o, d, t0, t1)
+        };
         let t_end = if t1.is_finite() {
             t1
+        } else if constant {
+            f64::INFINITY
         } else {
             self.march_end(o, d, t0)
+        };
+        let h = if constant {
+            f64::INFINITY
+        } else {
+            step / speed
         };
         let mut tau = 0.0;
         let mut i = 0.0f64;
         loop {
-            let t_a = t0 + i * h;
+            let t_a = if i == 0.0 { t0 } else { t0 + i * h };
             if t_a >= t_end {
                 return ControlFlow::Continue(tau);
             }
             let t_b = (t0 + (i + 1.0) * h).min(t_end);
-            let rate = self.sigma_t_unbounded(o + d * (t_a + xi * (t_b - t_a))) * speed;
+            let t_look = if constant {
+                t_a
+            } else {
+                t_a + xi * (t_b - t_a)
+            };
+            let rate = self.sigma_t_unbounded(o + d * t_look) * speed;
             if let ControlFlow::Break(b) = step_fn(t_a, t_b, rate) {
                 return ControlFlow::Break(Some(b));
+            }
+            if rate == 0.0 && t_b.is_infinite() {
+                return ControlFlow::Continue(tau);
             }
             tau += rate * (t_b - t_a);
             if tau >= TAU_BLACK {
                 return ControlFlow::Break(None);
             }
             i += 1.0;
+        }
+    }
+
+    /// The t from which marching `[t0, t1]` must start: `t0`, or, when the ray descends into a
+    /// density growing from negligible, the t before which the bound on the optical depth is
+    /// below `MARCH_TAIL_TAU`.
+    fn march_start(&self, o: DVec3, d: DVec3, t0: f64, t1: f64) -> f64 {
+        let speed = d.length();
+        if self.falloff * d.y >= 0.0 {
+            return t0;
+        }
+        let s = exponential_height::invert_optical_depth(
+            self.density * self.noise_max(),
+            self.falloff,
+            self.base_height,
+            o.y + d.y * t0,
+            d.y / speed,
+            MARCH_TAIL_TAU,
+        );
+        match s {
+            Some(s) if s.is_finite() => (t0 + s / speed).min(t1),
+            _ => t0,
         }
     }
 

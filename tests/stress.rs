@@ -1,0 +1,535 @@
+//! The stress suite: extreme but valid parameters. Every render must be finite (no NaN or
+//! infinite sample at all, not only none in the film), and stay within a bound computable
+//! from the lights; where one scene can be written two ways (translated, scaled, in f32
+//! and in f64) the two must agree.
+//!
+//! The bounds, for direct light (`max_depth = 1`) and Lambertian surfaces of albedo rho:
+//!
+//! | term | bound | why |
+//! |---|---|---|
+//! | a surface | rho / pi * sum_k I_k / r_k^2 + rho * L_env | E <= I / r^2 per light, r the light's distance to the surface |
+//! | in-scattering | sum_k albedo * p_max * I_k / h_k^2 | integral of sigma_s T / r^2 <= albedo / h^2 * integral of sigma_t T <= albedo / h^2 |
+//! | an escaping ray | L_env | attenuated, never amplified |
+//!
+//! with p_max = (1 + |g|) / (4 pi (1 - |g|)^2) the largest value of the HG phase function and
+//! h_k the smallest distance from light k to the rays of the pixel. Every sample of a
+//! surface term obeys its bound; the medium's free-flight technique only in the mean, so
+//! each pixel mean must be below the bound plus 5 of its standard deviations.
+
+mod common;
+
+use std::f64::consts::PI;
+
+use common::*;
+use glam::DVec3;
+use verity::Scene;
+use verity::render::RenderResult;
+
+/// Renders and checks that no sample was NaN or infinite, and that the film is finite.
+fn render_finite(label: &str, scene: &Scene) -> RenderResult {
+    let r = run(scene, None);
+    assert_eq!(
+        r.stats.nonfinite_samples, 0,
+        "{label}: {} NaN or infinite samples, first {:?}",
+        r.stats.nonfinite_samples, r.stats.nonfinite_examples
+    );
+    for (i, p) in r.film.pixels.iter().enumerate() {
+        let v = p.var_of_mean();
+        assert!(
+            p.mean.iter().chain(&v).all(|x| x.is_finite() && *x >= 0.0),
+            "{label}: pixel {i}: mean {:?} variance {v:?}",
+            p.mean
+        );
+        assert_eq!(p.n, u64::from(scene.render.spp), "{label}: pixel {i}");
+    }
+    r
+}
+
+/// Checks every pixel mean against `bound(x, y)` (infinite: no bound there), allowing 5
+/// standard deviations of the mean and f32 rounding. Returns the largest mean / bound.
+fn assert_bounded(label: &str, r: &RenderResult, bound: impl Fn(usize, usize) -> f64) -> f64 {
+    let w = r.film.width;
+    let mut worst = 0.0f64;
+    for (i, p) in r.film.pixels.iter().enumerate() {
+        let b = bound(i % w, i / w);
+        if !b.is_finite() {
+            continue;
+        }
+        let v = p.var_of_mean();
+        for c in 0..3 {
+            let slack = 5.0 * v[c].sqrt() + 1e-5 * b + 1e-30;
+            assert!(
+                p.mean[c] <= b + slack,
+                "{label}: pixel ({}, {}) channel {c}: {} above the bound {b} (sd {})",
+                i % w,
+                i / w,
+                p.mean[c],
+                v[c].sqrt()
+            );
+            if b > 0.0 {
+                worst = worst.max(p.mean[c] / b);
+            }
+        }
+    }
+    worst
+}
+
+/// The largest value of the Henyey-Greenstein phase function.
+fn hg_max(g: f64) -> f64 {
+    (1.0 + g.abs()) / (4.0 * PI * (1.0 - g.abs()).powi(2))
+}
+
+/// The smallest distance from q to the camera rays of pixel (x, y) (half-lines from the
+/// eye): the angle from the light to the pixel's centre ray, less the widest angle from
+/// that ray to a corner ray, is a lower bound of the angle to every ray of the pixel.
+fn ray_distance(scene: &Scene, x: usize, y: usize, q: DVec3) -> f64 {
+    let (w, h) = (scene.render.width, scene.render.height);
+    let dir = |fx: f64, fy: f64| scene.camera.ray(fx, fy, w, h).d.as_dvec3().normalize();
+    let centre = dir(x as f64 + 0.5, y as f64 + 0.5);
+    let radius = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+        .iter()
+        .map(|(u, v)| centre.angle_between(dir(x as f64 + u, y as f64 + v)))
+        .fold(0.0f64, f64::max);
+    let l = q - scene.camera.eye();
+    let angle = (l.normalize().angle_between(centre) - 1.01 * radius - 1e-6).max(0.0);
+    if angle >= PI / 2.0 {
+        l.length()
+    } else {
+        l.length() * angle.sin()
+    }
+}
+
+/// A light for the bounds: position (or the two ends of a line) and the largest
+/// intensity component.
+#[derive(Clone, Copy)]
+struct Lamp {
+    a: DVec3,
+    b: DVec3,
+    i: f64,
+}
+
+impl Lamp {
+    fn point(p: [f64; 3], i: f64) -> Lamp {
+        Lamp {
+            a: DVec3::from_array(p),
+            b: DVec3::from_array(p),
+            i,
+        }
+    }
+
+    fn toml(&self) -> String {
+        if self.a == self.b {
+            format!(
+                "[[light]]\nkind = \"point\"\nposition = {:?}\nintensity = {:e}\n",
+                self.a.to_array(),
+                self.i
+            )
+        } else {
+            format!(
+                "[[light]]\nkind = \"line\"\na = {:?}\nb = {:?}\nintensity = {:e}\n",
+                self.a.to_array(),
+                self.b.to_array(),
+                self.i
+            )
+        }
+    }
+
+    /// The smallest distance from the segment to the plane y = y0.
+    fn height_above(&self, y0: f64) -> f64 {
+        (self.a.y - y0).abs().min((self.b.y - y0).abs())
+    }
+
+    /// The smallest distance from the segment to pixel (x, y)'s rays (ends and midpoint
+    /// are not enough for a line: take the closest of many points, less their spacing).
+    fn ray_distance(&self, scene: &Scene, x: usize, y: usize) -> f64 {
+        let n = if self.a == self.b { 1 } else { 64 };
+        let spacing = (self.b - self.a).length() / (2.0 * n as f64);
+        (0..n)
+            .map(|k| {
+                let q = self.a + (self.b - self.a) * ((k as f64 + 0.5) / n as f64);
+                ray_distance(scene, x, y, q) - spacing
+            })
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
+    }
+}
+
+/// The bound on a pixel of a plane (y = y0, Lambertian rho) in a medium, direct light only.
+fn direct_bound(
+    scene: &Scene,
+    lamps: &[Lamp],
+    rho: f64,
+    plane_y: f64,
+    env: f64,
+    medium: Option<(f64, f64)>,
+) -> impl Fn(usize, usize) -> f64 {
+    let surface: f64 = lamps
+        .iter()
+        .map(|l| rho / PI * l.i / l.height_above(plane_y).powi(2))
+        .sum::<f64>()
+        + rho * env;
+    move |x, y| {
+        let scatter: f64 = match medium {
+            Some((albedo, g)) => lamps
+                .iter()
+                .map(|l| albedo * hg_max(g) * l.i / l.ray_distance(scene, x, y).powi(2))
+                .sum(),
+            None => 0.0,
+        };
+        env.max(surface) + scatter
+    }
+}
+
+/// A plane of albedo 0.6 seen from above, lamps, an optional medium; direct light.
+fn stage(lamps: &[Lamp], env: f64, medium: &str, render: &str) -> String {
+    let lights: String = lamps.iter().map(Lamp::toml).collect();
+    format!(
+        r#"
+[render]
+width = 12
+height = 9
+spp = 16
+max_depth = 1
+seed = 3
+{render}
+[camera]
+eye = [0.0, 1.5, 5.0]
+target = [0.0, 0.5, 0.0]
+fov_y = 50.0
+[environment]
+radiance = {env:e}
+[[material]]
+name = "m"
+albedo = 0.6
+[[object]]
+shape = "plane"
+scale = 4.0
+material = "m"
+{lights}
+{medium}
+"#
+    )
+}
+
+#[test]
+fn media_from_vacuum_to_opaque_stay_finite_and_bounded() {
+    let lamps = [
+        Lamp::point([0.5, 2.0, 0.5], 5.0),
+        Lamp {
+            a: DVec3::new(-1.5, 1.0, -1.0),
+            b: DVec3::new(1.5, 1.25, -1.0),
+            i: 3.0,
+        },
+    ];
+    let estimators = ["auto", "ratio_tracking", "delta_tracking", "ray_march"];
+    let samplers = ["mis", "equiangular", "free_flight"];
+    let mut k = 0;
+    let mut worst = 0.0f64;
+    for density in [0.0, 1e-6, 1e-2, 1.0, 1e2, 1e4] {
+        for falloff in [0.0, 1e-3, 1.0, 1e3] {
+            for base in [-1e4, 0.0, 1e4] {
+                k += 1;
+                let g = [0.0, 0.7, -0.5][k % 3];
+                let medium = format!(
+                    "[medium]\ndensity = {density:e}\nfalloff = {falloff:e}\nbase_height = {base:e}\nalbedo = 0.8\ng = {g}\n"
+                );
+                let render = format!(
+                    "transmittance = \"{}\"\nmedium_sampling = \"{}\"",
+                    estimators[k % 4],
+                    samplers[(k / 4) % 3]
+                );
+                let label =
+                    format!("density {density:e} falloff {falloff:e} base {base:e} ({render})");
+                let scene = scene(&stage(&lamps, 0.3, &medium, &render));
+                let r = render_finite(&label, &scene);
+                let b = direct_bound(&scene, &lamps, 0.6, 0.0, 0.3, Some((0.8, g)));
+                worst = worst.max(assert_bounded(&label, &r, b));
+            }
+        }
+    }
+    // The bound is not vacuous: some pixel comes within a factor 10 of it.
+    assert!(worst > 0.1, "the bound is never approached ({worst})");
+}
+
+#[test]
+fn exactly_horizontal_rays_through_height_fog_see_the_closed_form() {
+    // An odd height and spp = 1: the middle row's ray is the pixel centre at ndc y = 0,
+    // exactly horizontal (eye and target at one height). Absorbing fog in a box 10 m deep
+    // in front of a uniform environment: L = L_env exp(-sigma(y) * 10), exactly.
+    for (falloff, y, base) in [
+        (0.0f64, 1.0f64, 0.0f64),
+        (1e-3, 1.0, 0.0),
+        (1.0, 1.0, 2.0),
+        (1e3, 1.0, 1.001),
+        (1e3, 1e4, 1e4),
+        (50.0, -1e4 + 0.25, -1e4),
+    ] {
+        let text = format!(
+            r#"
+[render]
+width = 9
+height = 7
+spp = 1
+max_depth = 1
+[camera]
+eye = [-10.0, {y:?}, 0.0]
+target = [0.0, {y:?}, 0.0]
+fov_y = 20.0
+[environment]
+radiance = 2.0
+[medium]
+density = 0.1
+falloff = {falloff:e}
+base_height = {base:?}
+albedo = 0.0
+bounds = {{ min = [-5.0, -1e5, -5.0], max = [5.0, 1e5, 5.0] }}
+"#
+        );
+        for est in ["analytic", "ray_march", "ratio_tracking"] {
+            let t = text.replace(
+                "max_depth = 1",
+                &format!("max_depth = 1\ntransmittance = \"{est}\""),
+            );
+            let label = format!("falloff {falloff} y {y} base {base} {est}");
+            let scene = scene(&t);
+            let ray = scene.camera.ray(4.5, 3.5, 9, 7);
+            assert_eq!(ray.d.y, 0.0, "{label}: the middle ray is horizontal");
+            let r = render_finite(&label, &scene);
+            let sigma = 0.1 * (-falloff * (y - base)).exp();
+            let expected = 2.0 * (-sigma * 10.0).exp();
+            let got = r.film.pixels[3 * 9 + 4].mean[0];
+            // Analytic and ray marching (constant density along the ray) are exact; ratio
+            // tracking is unbiased with weights in [0, 1]: 1 sample within its range.
+            let tol = if est == "ratio_tracking" {
+                2.0
+            } else {
+                1e-6 * expected + 1e-12
+            };
+            assert!(
+                (got - expected).abs() <= tol,
+                "{label}: {got} vs {expected}"
+            );
+        }
+    }
+}
+
+#[test]
+fn near_horizontal_rays_agree_with_the_f64_closed_form() {
+    // Rays of slope 1e-7 .. 1e-2 through steep height fog: the path integrator's
+    // transmittance (closed form) against quadrature of the density along each f32 ray,
+    // in f64 (an independent computation, no shared code).
+    let text = r#"
+[render]
+width = 1
+height = 1
+spp = 1
+max_depth = 1
+[environment]
+radiance = 1.0
+[medium]
+density = 0.5
+falloff = 3.0
+base_height = 1.0
+albedo = 0.0
+bounds = { min = [-20.0, -20.0, -20.0], max = [20.0, 20.0, 20.0] }
+"#;
+    let scene = scene(text);
+    let mut rays = Vec::new();
+    for slope in [0.0f32, 1e-7, -1e-7, 1e-5, -1e-4, 1e-2, -1e-2] {
+        let d = glam::Vec3::new(1.0, slope, 0.0).normalize();
+        rays.push(verity::geometry::Ray::new(
+            glam::Vec3::new(-10.0, 1.0, 0.0),
+            d,
+        ));
+    }
+    let stats = ray_stats(&scene, &rays, 1);
+    for (ray, s) in rays.iter().zip(&stats) {
+        let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3());
+        // The ray leaves the box at x = 20 (or through a face in y; |slope| is small).
+        let t_end = (20.0 - o.x) / d.x;
+        let n = 20000;
+        let h = t_end / n as f64;
+        let tau: f64 = (0..n)
+            .map(|i| {
+                let y = o.y + d.y * (i as f64 + 0.5) * h;
+                0.5 * (-3.0 * (y - 1.0)).exp() * h * d.length()
+            })
+            .sum();
+        let expected = (-tau).exp();
+        assert!(
+            (s.mean[0] - expected).abs() <= 1e-6 * expected,
+            "slope {}: {} vs {expected}",
+            ray.d.y,
+            s.mean[0]
+        );
+    }
+}
+
+/// A direct-light scene with every primitive and light kind, in fog, for the
+/// translation and scale tests: `s` scales lengths, `shift` translates.
+fn varied(s: f64, shift: DVec3, spp: u32, noise: bool) -> String {
+    let p = |v: [f64; 3]| (DVec3::from_array(v) * s + shift).to_array();
+    let k = s * s;
+    format!(
+        r#"
+[render]
+width = 16
+height = 12
+spp = {spp}
+max_depth = 3
+seed = 11
+march_step = {step:e}
+[camera]
+eye = {eye:?}
+target = {target:?}
+fov_y = 50.0
+[environment]
+radiance = 0.25
+[[material]]
+name = "m"
+albedo = [0.6, 0.5, 0.4]
+specular = 0.3
+shininess = 20.0
+[[object]]
+shape = "plane"
+scale = {plane:e}
+translate = {shift:?}
+material = "m"
+[[object]]
+shape = "sphere"
+scale = {sphere:e}
+translate = {sphere_at:?}
+material = "m"
+[[object]]
+shape = "cube"
+scale = {cube:e}
+rotate = [0.0, 30.0, 0.0]
+translate = {cube_at:?}
+[[light]]
+kind = "point"
+position = {point:?}
+intensity = {ip:e}
+[[light]]
+kind = "spot"
+position = {spot:?}
+direction = [0.25, -1.0, 0.0]
+inner_angle = 10.0
+outer_angle = 35.0
+intensity = {is:e}
+[[light]]
+kind = "line"
+a = {la:?}
+b = {lb:?}
+intensity = {il:e}
+[medium]
+density = {density:e}
+falloff = {falloff:e}
+base_height = {base:e}
+albedo = 0.8
+g = 0.4
+bounds = {{ min = {bmin:?}, max = {bmax:?} }}
+{noise}
+"#,
+        step = 0.05 * s,
+        eye = p([0.0, 1.5, 5.0]),
+        target = p([0.0, 0.5, 0.0]),
+        plane = 4.0 * s,
+        shift = shift.to_array(),
+        sphere = 0.75 * s,
+        sphere_at = p([0.75, 0.75, 0.0]),
+        cube = 0.5 * s,
+        cube_at = p([-1.25, 0.5, -0.5]),
+        point = p([0.5, 2.0, 1.0]),
+        ip = 5.0 * k,
+        spot = p([-1.0, 2.5, 0.5]),
+        is = 20.0 * k,
+        la = p([-1.5, 1.0, -1.5]),
+        lb = p([1.5, 1.25, -1.5]),
+        il = 6.0 * k,
+        density = 0.2 / s,
+        falloff = 0.5 / s,
+        base = s * 0.0 + shift.y,
+        bmin = p([-3.0, -0.5, -3.0]),
+        bmax = p([3.0, 3.0, 3.0]),
+        // Noise is a function of world position: only scaling keeps its pattern.
+        noise = if noise {
+            format!(
+                "noise = {{ frequency = {:e}, amplitude = 0.5, octaves = 2, seed = 3 }}",
+                1.0 / s
+            )
+        } else {
+            String::new()
+        },
+    )
+}
+
+/// Two renders of one scene written two ways: the same up to noise, pixel by pixel
+/// (z-scores of the difference with both films' variances) and over the image (the mean
+/// z within 5 standard errors); returns the median relative difference.
+fn assert_same_image(label: &str, a: &RenderResult, b: &RenderResult) -> f64 {
+    let (mut max_z, mut sum_z, mut n) = (0.0f64, 0.0, 0usize);
+    let mut rel = Vec::new();
+    for (i, (p, q)) in a.film.pixels.iter().zip(&b.film.pixels).enumerate() {
+        let (vp, vq) = (p.var_of_mean(), q.var_of_mean());
+        for c in 0..3 {
+            let d = p.mean[c] - q.mean[c];
+            let scale = p.mean[c].abs().max(q.mean[c].abs());
+            rel.push(d.abs() / scale.max(1e-30));
+            // f32 rounding of the radiance is a floor.
+            let v = vp[c] + vq[c] + (1e-5 * scale).powi(2);
+            if v <= 0.0 {
+                assert!(
+                    d == 0.0,
+                    "{label}: pixel {i} channel {c}: {} vs {}",
+                    p.mean[c],
+                    q.mean[c]
+                );
+                continue;
+            }
+            let z = d / v.sqrt();
+            if z.abs() > max_z {
+                max_z = z.abs();
+            }
+            sum_z += z;
+            n += 1;
+            assert!(
+                z.abs() < 6.0,
+                "{label}: pixel {i} channel {c}: {} vs {} (z {z:.2})",
+                p.mean[c],
+                q.mean[c]
+            );
+        }
+    }
+    let mean_z = sum_z / n.max(1) as f64;
+    assert!(
+        mean_z.abs() < 5.0 / (n as f64).sqrt(),
+        "{label}: mean z {mean_z:.3} over {n}: a bias"
+    );
+    rel.sort_by(f64::total_cmp);
+    rel[rel.len() / 2]
+}
+
+#[test]
+fn a_scene_scaled_by_1e_3_or_1e4_with_lights_times_the_square_renders_the_same() {
+    let base = render_finite("scale 1", &scene(&varied(1.0, DVec3::ZERO, 32, true)));
+    for s in [1e-3, 1e4] {
+        let label = format!("scale {s:e}");
+        let r = render_finite(&label, &scene(&varied(s, DVec3::ZERO, 32, true)));
+        let median = assert_same_image(&label, &base, &r);
+        eprintln!("{label}: median relative difference {median:e}");
+    }
+}
+
+#[test]
+fn a_scene_translated_1e5_m_renders_the_same() {
+    let base = render_finite(
+        "at the origin",
+        &scene(&varied(1.0, DVec3::ZERO, 32, false)),
+    );
+    for shift in [DVec3::new(1e5, 0.0, 0.0), DVec3::new(-1e5, 1e5, 1e5)] {
+        let label = format!("translated {shift}");
+        let r = render_finite(&label, &scene(&varied(1.0, shift, 32, false)));
+        let median = assert_same_image(&label, &base, &r);
+        eprintln!("{label}: median relative difference {median:e}");
+    }
+}
