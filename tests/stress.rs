@@ -516,7 +516,11 @@ fn a_scene_scaled_by_1e_3_or_1e4_with_lights_times_the_square_renders_the_same()
         let label = format!("scale {s:e}");
         let r = render_finite(&label, &scene(&varied(s, DVec3::ZERO, 32, true)));
         let median = assert_same_image(&label, &base, &r);
-        eprintln!("{label}: median relative difference {median:e}");
+        // The same random numbers on the same (scaled) geometry: equal to f32 rounding.
+        assert!(
+            median < 1e-5,
+            "{label}: median relative difference {median:e}"
+        );
     }
 }
 
@@ -530,6 +534,188 @@ fn a_scene_translated_1e5_m_renders_the_same() {
         let label = format!("translated {shift}");
         let r = render_finite(&label, &scene(&varied(1.0, shift, 32, false)));
         let median = assert_same_image(&label, &base, &r);
-        eprintln!("{label}: median relative difference {median:e}");
+        // f32 positions 1e5 m out are 7.8 mm apart: shading points move by that much.
+        assert!(
+            median < 1e-2,
+            "{label}: median relative difference {median:e}"
+        );
     }
+}
+
+/// The plane scene of `stage` with its own lights (TOML), direct light, no medium.
+fn lit_plane(lights: &str, env: f64, render: &str) -> Scene {
+    scene(&format!(
+        r#"
+[render]
+width = 12
+height = 9
+spp = 16
+max_depth = 1
+seed = 5
+{render}
+[camera]
+eye = [0.0, 1.5, 5.0]
+target = [0.0, 0.5, 0.0]
+fov_y = 50.0
+[environment]
+radiance = {env:e}
+[[material]]
+name = "m"
+albedo = 0.6
+[[object]]
+shape = "plane"
+scale = 4.0
+material = "m"
+{lights}
+"#
+    ))
+}
+
+#[test]
+fn hard_edged_and_hemispherical_spots_stay_bounded() {
+    for (inner, outer) in [
+        (0.0, 0.0),
+        (30.0, 30.0),
+        (90.0, 90.0),
+        (0.0, 90.0),
+        (45.0, 90.0),
+    ] {
+        for fog in ["", "[medium]\ndensity = 0.3\nalbedo = 0.9\ng = 0.5\n"] {
+            let lights = format!(
+                "[[light]]\nkind = \"spot\"\nposition = [0.0, 1.0, 0.0]\ndirection = [0.2, -1.0, 0.1]\ninner_angle = {inner:?}\nouter_angle = {outer:?}\nintensity = 8.0\n{fog}"
+            );
+            let label = format!(
+                "spot {inner}/{outer} {}",
+                if fog.is_empty() { "" } else { "in fog" }
+            );
+            let scene = lit_plane(&lights, 0.0, "");
+            let r = render_finite(&label, &scene);
+            let lamps = [Lamp::point([0.0, 1.0, 0.0], 8.0)];
+            let medium = (!fog.is_empty()).then_some((0.9, 0.5));
+            assert_bounded(
+                &label,
+                &r,
+                direct_bound(&scene, &lamps, 0.6, 0.0, 0.0, medium),
+            );
+            // An outer angle of 90 lights the whole plane below the spot; 0/0 lights nothing.
+            let lit = r.film.pixels.iter().filter(|p| p.mean[0] > 0.0).count();
+            if outer == 90.0 && fog.is_empty() {
+                assert!(lit > 40, "{label}: {lit} lit pixels");
+            }
+            if outer == 0.0 && fog.is_empty() {
+                assert_eq!(lit, 0, "{label}");
+            }
+        }
+    }
+}
+
+#[test]
+fn line_lights_of_length_0_1e_7_and_1e4_stay_bounded_and_a_tiny_one_is_a_point() {
+    let light_at = DVec3::new(0.25, 1.5, 0.5);
+    let point = format!(
+        "[[light]]\nkind = \"point\"\nposition = {:?}\nintensity = 4.0\n",
+        light_at.to_array()
+    );
+    for origin in [0.0, 1e5] {
+        // A segment 1e-7 long is a point light; 1e5 m out its ends are one f32 value.
+        let shift = DVec3::new(origin, 0.0, origin);
+        let reference = render_finite("point", &scene(&shifted_plane(&point, shift)));
+        for len in [0.0, 1e-7] {
+            let a = light_at + shift;
+            let b = a + DVec3::new(len, 0.0, 0.0);
+            let line = format!(
+                "[[light]]\nkind = \"line\"\na = {:?}\nb = {:?}\nintensity = 4.0\n",
+                (a - shift).to_array(),
+                (b - shift).to_array()
+            );
+            let label = format!("line of length {len:e} at {shift}");
+            let r = render_finite(&label, &scene(&shifted_plane(&line, shift)));
+            assert_same_image(&label, &reference, &r);
+            let lit = r.film.pixels.iter().filter(|p| p.mean[0] > 0.0).count();
+            assert!(lit > 50, "{label}: the light shines ({lit} pixels)");
+        }
+    }
+    // 1e4 m long, 1 m above the plane: E <= I' * integral of ds / (1 + s^2) = pi I' (I' the
+    // intensity per metre), so L <= rho I' + rho L_env on the plane.
+    for (a, b) in [
+        ([-5e3, 1.0, -1.0], [5e3, 1.0, -1.0]),
+        ([0.0, 1.0, -5e3], [0.0, 1.0, 5e3]),
+    ] {
+        for fog in ["", "[medium]\ndensity = 0.1\nalbedo = 0.9\n"] {
+            let lamp = Lamp {
+                a: DVec3::from_array(a),
+                b: DVec3::from_array(b),
+                i: 1e4,
+            };
+            for sampling in ["uniform", "solid_angle"] {
+                let label = format!("line {a:?}-{b:?} {sampling} {fog}");
+                let scene = lit_plane(
+                    &format!("{}{fog}", lamp.toml()),
+                    0.05,
+                    &format!("line_sampling = \"{sampling}\""),
+                );
+                let r = render_finite(&label, &scene);
+                let surface = 0.6 * 1.0 + 0.6 * 0.05;
+                let medium = !fog.is_empty();
+                assert_bounded(&label, &r, |x, y| {
+                    // In-scattering as from a point light of the whole intensity at the
+                    // segment's closest approach (loose, but a bound).
+                    let scatter = if medium {
+                        0.9 * hg_max(0.0) * lamp.i / lamp.ray_distance(&scene, x, y).powi(2)
+                    } else {
+                        0.0
+                    };
+                    surface + scatter
+                });
+            }
+        }
+    }
+}
+
+/// The lit plane with the camera, plane and `lights` (written at the origin) translated by
+/// `shift`.
+fn shifted_plane(lights: &str, shift: DVec3) -> String {
+    let at = |v: [f64; 3]| (DVec3::from_array(v) + shift).to_array();
+    let mut moved = String::new();
+    for line in lights.lines() {
+        let moved_line = match line.split_once(" = [") {
+            Some((key, rest)) if ["position", "a", "b"].contains(&key) => {
+                let v: Vec<f64> = rest
+                    .trim_end_matches(']')
+                    .split(',')
+                    .map(|x| x.trim().parse().unwrap())
+                    .collect();
+                format!("{key} = {:?}", at([v[0], v[1], v[2]]))
+            }
+            _ => line.to_string(),
+        };
+        moved.push_str(&moved_line);
+        moved.push('\n');
+    }
+    format!(
+        r#"
+[render]
+width = 12
+height = 9
+spp = 16
+max_depth = 1
+seed = 5
+[camera]
+eye = {:?}
+target = {:?}
+fov_y = 50.0
+[[material]]
+name = "m"
+albedo = 0.6
+[[object]]
+shape = "plane"
+scale = 4.0
+translate = {:?}
+material = "m"
+{moved}
+"#,
+        at([0.0, 1.5, 5.0]),
+        at([0.0, 0.5, 0.0]),
+        shift.to_array()
+    )
 }

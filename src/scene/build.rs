@@ -250,7 +250,9 @@ fn build_light(l: &LightDesc) -> Light {
             intensity: intensity.as_vec3(),
         }),
         LightDesc::Line { a, b, intensity } => {
-            if a == b {
+            // Ends that are one point in f32 (a segment of 1e-7 m 1e5 m out) are a point
+            // light: as a zero-length line it would shine nowhere (and divide by 0).
+            if a.as_vec3() == b.as_vec3() {
                 Light::Point(PointLight {
                     position: a.as_vec3(),
                     intensity: intensity.as_vec3(),
