@@ -19,6 +19,7 @@
 mod common;
 
 use std::f64::consts::PI;
+use std::path::Path;
 
 use common::*;
 use glam::DVec3;
@@ -544,7 +545,12 @@ fn a_scene_translated_1e5_m_renders_the_same() {
 
 /// The plane scene of `stage` with its own lights (TOML), direct light, no medium.
 fn lit_plane(lights: &str, env: f64, render: &str) -> Scene {
-    scene(&format!(
+    scene(&lit_plane_text(lights, env, render))
+}
+
+/// The text of [`lit_plane`].
+fn lit_plane_text(lights: &str, env: f64, render: &str) -> String {
+    format!(
         r#"
 [render]
 width = 12
@@ -568,7 +574,7 @@ scale = 4.0
 material = "m"
 {lights}
 "#
-    ))
+    )
 }
 
 #[test]
@@ -718,4 +724,242 @@ material = "m"
         at([0.0, 0.5, 0.0]),
         shift.to_array()
     )
+}
+
+#[test]
+fn a_point_light_on_a_plane_f32_shading_matches_the_f64_closed_form() {
+    // spp = 1 (pixel centres), direct light, no environment: each pixel is one
+    // deterministic value, rho / pi * I cos / r^2 at the hit point, computed here in f64
+    // from the camera ray; the renderer works in f32. Near the camera and 1e5 m out (the
+    // camera 1e5 m from the origin, fov narrowed so the plane fills the view).
+    // 7e4 m out on two axes, f32 hit points are 2^-7 m apart: the irradiance of a light 1 m
+    // away is then known to about 2 * 2^-7 relative.
+    for (eye, fov, tol) in [(3.5, 50.0, 2e-5), (7e4, 0.005, 3e-2)] {
+        let text = format!(
+            r#"
+[render]
+width = 12
+height = 9
+spp = 1
+max_depth = 1
+[camera]
+eye = [0.0, {eye:?}, {eye:?}]
+target = [0.0, 0.0, 0.0]
+fov_y = {fov:?}
+[[material]]
+name = "m"
+albedo = 0.6
+[[object]]
+shape = "plane"
+scale = 4.0
+material = "m"
+[[light]]
+kind = "point"
+position = [0.5, 1.0, 0.25]
+intensity = 3.0
+"#
+        );
+        let label = format!("eye {eye} m up and out");
+        let scene = scene(&text);
+        let r = render_finite(&label, &scene);
+        let light = DVec3::new(0.5, 1.0, 0.25);
+        let mut checked = 0;
+        for (i, p) in r.film.pixels.iter().enumerate() {
+            let ray = scene
+                .camera
+                .ray((i % 12) as f64 + 0.5, (i / 12) as f64 + 0.5, 12, 9);
+            let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3());
+            let hit = o + d * (-o.y / d.y);
+            if d.y >= 0.0 || hit.x.abs() > 3.9 || hit.z.abs() > 3.9 {
+                continue;
+            }
+            let v = light - hit;
+            let expected = 0.6 / PI * 3.0 * v.y / v.length().powi(3);
+            assert!(
+                (p.mean[0] - expected).abs() <= tol * expected,
+                "{label}: pixel {i}: {} vs {expected}",
+                p.mean[0]
+            );
+            checked += 1;
+        }
+        assert!(checked > 30, "{label}: {checked} pixels on the plane");
+    }
+}
+
+#[test]
+fn lights_on_surfaces_and_shading_points_on_a_line_light_stay_finite() {
+    let base = lit_plane("", 0.2, "");
+    let unlit = render_finite("no light", &base);
+    // A point light on the plane and a line light lying in it light the plane with cos = 0:
+    // nothing (the plane sees only the environment).
+    for lights in [
+        "[[light]]\nkind = \"point\"\nposition = [0.5, 0.0, 0.5]\nintensity = 5.0\n",
+        "[[light]]\nkind = \"line\"\na = [-2.0, 0.0, 0.5]\nb = [2.0, 0.0, -0.5]\nintensity = 5.0\n",
+        "[[light]]\nkind = \"spot\"\nposition = [0.0, 0.0, 0.0]\ndirection = [0.0, 1.0, 0.0]\nouter_angle = 90.0\nintensity = 5.0\n",
+    ] {
+        for sampling in ["uniform", "solid_angle"] {
+            let label = format!("{lights} ({sampling})");
+            let r = render_finite(
+                &label,
+                &lit_plane(lights, 0.2, &format!("line_sampling = \"{sampling}\"")),
+            );
+            assert_same_image(&label, &unlit, &r);
+        }
+    }
+    // A line light through the plane (shading points on it), a point light on a sphere's
+    // surface and inside a cube's face, in fog and out: finite.
+    for fog in ["", "[medium]\ndensity = 0.2\nalbedo = 0.9\ng = 0.3\n"] {
+        let lights = format!(
+            r#"[[light]]
+kind = "line"
+a = [0.0, -1.0, 0.0]
+b = [0.0, 1.5, 0.0]
+intensity = 5.0
+[[light]]
+kind = "point"
+position = [1.0, 1.5, 0.0]
+intensity = 3.0
+[[light]]
+kind = "point"
+position = [-1.5, 0.5, 0.0]
+intensity = 3.0
+[[object]]
+shape = "sphere"
+scale = 0.5
+translate = [1.0, 1.0, 0.0]
+material = "m"
+[[object]]
+shape = "cube"
+scale = 0.5
+translate = [-1.0, 0.5, 0.0]
+material = "m"
+{fog}"#
+        );
+        for depth in ["max_depth = 1", "max_depth = 6"] {
+            let scene = scene(&lit_plane_text(&lights, 0.1, "").replace("max_depth = 1", depth));
+            render_finite(&format!("lights on surfaces {fog} {depth}"), &scene);
+        }
+    }
+}
+
+#[test]
+fn grazing_rays_stay_finite_and_bounded() {
+    // The eye 1 mm above a 200 m plane, looking along it; a light 1 m up.
+    for (eye_y, target_y) in [(1e-3, 0.0), (1e-6, 1e-6), (0.0, 0.0)] {
+        let text = format!(
+            r#"
+[render]
+width = 12
+height = 9
+spp = 16
+max_depth = 3
+[camera]
+eye = [0.0, {eye_y:e}, 50.0]
+target = [0.0, {target_y:e}, 0.0]
+fov_y = 10.0
+[environment]
+radiance = 0.1
+[[material]]
+name = "m"
+albedo = 0.6
+[[object]]
+shape = "plane"
+scale = 100.0
+material = "m"
+[[light]]
+kind = "point"
+position = [0.5, 1.0, 20.0]
+intensity = 3.0
+"#
+        );
+        let label = format!("grazing from {eye_y}");
+        let scene = scene(&text);
+        let r = render_finite(&label, &scene);
+        let lamps = [Lamp::point([0.5, 1.0, 20.0], 3.0)];
+        // Three bounces of rho = 0.6: at most (E_max rho / pi + rho L_env) / (1 - rho), and the
+        // environment.
+        let direct = 0.6 / PI * 3.0 / 1.0 + 0.6 * 0.1;
+        assert_bounded(&label, &r, |_, _| direct / 0.4 + 0.1);
+        let _ = lamps;
+    }
+}
+
+/// Writes an OBJ file into `dir`.
+fn obj(dir: &Path, name: &str, text: &str) {
+    std::fs::write(dir.join(name), text).unwrap();
+}
+
+#[test]
+fn degenerate_triangles_and_obj_files_without_normals_render_like_their_clean_twins() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let quad = "v -4 0 -4\nv -4 0 4\nv 4 0 4\nv 4 0 -4\n";
+    obj(d, "flat.obj", &format!("{quad}f 1 2 3\nf 1 3 4\n"));
+    obj(
+        d,
+        "normals.obj",
+        &format!("{quad}vn 0 1 0\nf 1//1 2//1 3//1\nf 1//1 3//1 4//1\n"),
+    );
+    // Zero normals fall back to the geometric one; zero-area and collinear triangles, a
+    // triangle with a repeated vertex and one of 1e-30 m^2 are never hit.
+    obj(
+        d,
+        "degenerate.obj",
+        &format!(
+            "{quad}v 0 1 0\nv 0 2 0\nv 1e-15 1 0\nvn 0 0 0\nf 1//1 2//1 3//1\nf 1//1 3//1 4//1\nf 5 6 5\nf 5 6 6\nf 1 3 1\nf 5 6 7\nf 1 2 1\n"
+        ),
+    );
+    obj(
+        d,
+        "only_degenerate.obj",
+        "v 0 1 0\nv 0 2 0\nv 0 3 0\nf 1 2 3\nf 1 1 1\n",
+    );
+    let with = |mesh: &str, extra: &str| {
+        scene_in(
+            &format!(
+                r#"
+[render]
+width = 12
+height = 9
+spp = 16
+max_depth = 3
+[camera]
+eye = [0.0, 1.5, 5.0]
+target = [0.0, 0.5, 0.0]
+[environment]
+radiance = 0.2
+[[material]]
+name = "m"
+albedo = 0.6
+[[object]]
+{mesh}
+material = "m"
+{extra}
+[[light]]
+kind = "point"
+position = [0.5, 1.5, 0.5]
+intensity = 3.0
+"#
+            ),
+            d,
+        )
+    };
+    let reference = render_finite("shape = plane", &with("shape = \"plane\"\nscale = 4.0", ""));
+    for mesh in ["flat.obj", "normals.obj", "degenerate.obj"] {
+        let r = render_finite(mesh, &with(&format!("mesh = \"{mesh}\""), ""));
+        assert_same_image(mesh, &reference, &r);
+    }
+    let extra = "[[object]]\nmesh = \"only_degenerate.obj\"\nmaterial = \"m\"";
+    let r = render_finite(
+        "only degenerate triangles beside the plane",
+        &with("shape = \"plane\"\nscale = 4.0", extra),
+    );
+    assert_same_image("only degenerate", &reference, &r);
+    // A mesh of nothing but degenerate triangles, alone.
+    let alone = scene_in(
+        "[[object]]\nmesh = \"only_degenerate.obj\"\n[environment]\nradiance = 0.5\n[render]\nwidth = 4\nheight = 3\nspp = 2\n",
+        d,
+    );
+    let r = render_finite("only degenerate, alone", &alone);
+    assert!(r.film.pixels.iter().all(|p| (p.mean[0] - 0.5).abs() < 1e-6));
 }

@@ -66,7 +66,7 @@ pub struct Accel {
 
 impl Accel {
     /// Builds the BVH over the triangles (indices 0..n) and spheres (n..n+m). Degenerate
-    /// triangles are kept in the index space but can never be hit.
+    /// triangles keep their index but are not in the BVH: they can never be hit.
     pub fn build(triangles: &[Triangle], spheres: &[SphereInstance]) -> Accel {
         let mut wmin = Vec3::splat(f32::INFINITY);
         let mut wmax = Vec3::splat(f32::NEG_INFINITY);
@@ -103,27 +103,25 @@ impl Accel {
 
         let mut prims = Vec::with_capacity(triangles.len() + spheres.len());
         let mut bounds = Vec::with_capacity(prims.capacity());
-        for t in triangles {
+        // Scene index of each primitive given to the builder: degenerate triangles are left
+        // out (they can never be hit, and a pile of identical boxes made obvhs's CWBVH
+        // conversion fail an assertion).
+        let mut live: Vec<u32> = Vec::with_capacity(prims.capacity());
+        for (i, t) in triangles.iter().enumerate() {
             let [a, b, c] = t.p.map(|p| Vec3A::from(p * scale));
-            let aabb = if t.is_degenerate() {
-                // Never hit: a box no ray can enter keeps the index space dense.
-                Aabb {
-                    min: Vec3A::splat(f32::MAX),
-                    max: Vec3A::splat(f32::MAX),
-                }
-            } else {
-                Aabb {
-                    min: a.min(b).min(c),
-                    max: a.max(b).max(c),
-                }
-            };
             prims.push(Prim::Tri {
                 v0: a,
                 e1: b - a,
                 e2: c - a,
                 cull: t.cull_back_faces && !t.is_degenerate(),
             });
-            bounds.push(Bound(aabb));
+            if !t.is_degenerate() {
+                live.push(i as u32);
+                bounds.push(Bound(Aabb {
+                    min: a.min(b).min(c),
+                    max: a.max(b).max(c),
+                }));
+            }
         }
         for (s, (lo, hi)) in spheres.iter().zip(&sphere_bounds) {
             let cull_sign = if s.cull_back_faces {
@@ -135,13 +133,14 @@ impl Accel {
                 object_from_bvh: Box::new(s.object_from_world * ray_from_world.inverse()),
                 cull_sign,
             });
+            live.push((prims.len() - 1) as u32);
             bounds.push(Bound(Aabb {
                 min: Vec3A::from(*lo * scale),
                 max: Vec3A::from(*hi * scale),
             }));
         }
 
-        let (bvh, order) = if prims.is_empty() {
+        let (bvh, order) = if bounds.is_empty() {
             (None, Vec::new())
         } else {
             let bvh = build_cwbvh(
@@ -149,7 +148,11 @@ impl Accel {
                 BvhBuildParams::medium_build(),
                 &mut Duration::default(),
             );
-            let order = bvh.primitive_indices.clone();
+            let order: Vec<u32> = bvh
+                .primitive_indices
+                .iter()
+                .map(|&k| live[k as usize])
+                .collect();
             (Some(bvh), order)
         };
         // Reorder once so the traversal's ids index `prims` directly.
