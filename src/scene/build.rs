@@ -120,11 +120,22 @@ impl Scene {
                     } else {
                         mesh::cube()
                     };
+                    let first = triangles.len();
                     triangles.extend(mesh::shape_triangles(&tris, &m, mat, o.cull_back_faces));
+                    check_reach(desc, &triangles[first..], o.shape_offset, &o.context)?;
                 }
                 ShapeDesc::Sphere => {
                     let mat = named.unwrap_or_else(|| default_material(&mut materials));
                     let w = Affine3A::from_mat4(glam::DMat4::from(m).as_mat4());
+                    let reach = m.translation.abs().max_element()
+                        + m.matrix3
+                            .to_cols_array()
+                            .iter()
+                            .map(|x| x.abs())
+                            .sum::<f64>();
+                    if !(reach <= MAX_COORDINATE) || !w.inverse().is_finite() {
+                        return Err(out_of_range(desc, o.shape_offset, &o.context));
+                    }
                     spheres.push(SphereInstance {
                         world_from_object: w,
                         object_from_world: w.inverse(),
@@ -172,16 +183,48 @@ impl Scene {
                         (None, Some(k)) if k < n_mtl => base + k as u32,
                         _ => fallback,
                     };
+                    let first = triangles.len();
                     triangles.extend(mesh::obj_triangles(
                         &obj,
                         &m,
                         material_of,
                         o.cull_back_faces,
                     ));
+                    check_reach(desc, &triangles[first..], o.shape_offset, &o.context)?;
                 }
             }
         }
 
+        for (k, l) in desc.lights.iter().enumerate() {
+            let ends = match l {
+                LightDesc::Point { position, .. } | LightDesc::Spot { position, .. } => {
+                    [*position, *position]
+                }
+                LightDesc::Line { a, b, .. } => [*a, *b],
+            };
+            if ends
+                .iter()
+                .any(|p| !(p.abs().max_element() <= MAX_COORDINATE))
+            {
+                return Err(desc.error_at(
+                    0,
+                    format!(
+                        "[[light]] #{}: its position is beyond {MAX_COORDINATE:e} m from the origin; \
+                         verity's geometry is f32 and needs coordinates within that",
+                        k + 1
+                    ),
+                ));
+            }
+        }
+        if desc_eye(desc).abs().max_element() > MAX_COORDINATE {
+            return Err(desc.error_at(
+                0,
+                format!(
+                    "[camera]: the eye is beyond {MAX_COORDINATE:e} m from the origin; verity's \
+                     geometry is f32 and needs coordinates within that"
+                ),
+            ));
+        }
         let lights = desc.lights.iter().map(build_light).collect();
         let accel = Accel::build(&triangles, &spheres);
         let camera = Camera::new(&desc.camera, desc.render.width, desc.render.height);
@@ -207,6 +250,47 @@ impl Scene {
     /// The number of scene primitives that are triangles (the rest are spheres).
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()
+    }
+}
+
+/// The largest coordinate, in metres, of anything in a scene: f32 reaches 3e38, and the
+/// intersection tests multiply two coordinates, so 1e18 keeps every product finite.
+pub const MAX_COORDINATE: f64 = 1e18;
+
+fn out_of_range(desc: &SceneDesc, offset: usize, context: &str) -> SceneError {
+    desc.error_at(
+        offset,
+        format!(
+            "{context}: after `scale`, `rotate` and `translate` it reaches beyond \
+             {MAX_COORDINATE:e} m from the origin (or its transform is not invertible in f32); \
+             verity's geometry is f32 and needs coordinates within that"
+        ),
+    )
+}
+
+/// Refuses triangles with a vertex beyond [`MAX_COORDINATE`] (or not finite).
+fn check_reach(
+    desc: &SceneDesc,
+    tris: &[Triangle],
+    offset: usize,
+    context: &str,
+) -> Result<(), SceneError> {
+    let far = tris.iter().any(|t| {
+        t.p.iter()
+            .any(|p| !(f64::from(p.abs().max_element()) <= MAX_COORDINATE))
+    });
+    if far {
+        Err(out_of_range(desc, offset, context))
+    } else {
+        Ok(())
+    }
+}
+
+/// The camera's eye as described (the look-at eye, or the inverse view's origin).
+fn desc_eye(desc: &SceneDesc) -> glam::DVec3 {
+    match &desc.camera {
+        CameraDesc::LookAt { eye, .. } => *eye,
+        CameraDesc::Matrices { view, .. } => view.inverse().transform_point3(glam::DVec3::ZERO),
     }
 }
 
