@@ -221,6 +221,14 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             result.stats.nonfinite_samples,
             ex.join("; ")
         );
+        if let Some((x, y, s)) = result.stats.nonfinite_examples.first() {
+            eprintln!(
+                "  replay one with: verity render {} --pixel {x},{y} --sample {s} (and the same --spp/--width/--height/--seed)",
+                a.scene
+                    .as_deref()
+                    .map_or("".into(), |p| p.display().to_string())
+            );
+        }
     }
     if !a.quiet {
         let s = &result.stats;

@@ -139,7 +139,7 @@ pub fn sample_ranges(image: &RenderImage) -> Result<Vec<Range<u64>>, String> {
             .map(parse_range)
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| format!("attribute {EXTRA_SAMPLE_RANGES}: {e}"))?,
-        None => vec![m.sample_start..m.sample_end],
+        None => std::iter::once(m.sample_start..m.sample_end).collect(),
     };
     ranges.retain(|r| r.start < r.end);
     ranges.sort_by_key(|r| r.start);

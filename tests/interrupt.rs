@@ -45,6 +45,8 @@ albedo = 0.8
 
 /// Starts `verity render scene.toml -o out` in `dir` and waits until it says it is
 /// rendering (so its Ctrl-C handler is in place); returns the child and its stderr so far.
+/// (`finish` waits for it; a failed read here ends the test, and the child with it.)
+#[allow(clippy::zombie_processes)]
 fn start(
     dir: &Path,
     size: u32,
@@ -64,7 +66,8 @@ fn start(
     loop {
         let mut line = String::new();
         if err.read_line(&mut line).unwrap() == 0 {
-            panic!("verity ended before rendering:\n{seen}");
+            let status = child.wait().unwrap();
+            panic!("verity ended ({status}) before rendering:\n{seen}");
         }
         seen.push_str(&line);
         if line.starts_with("rendering ") {
@@ -149,7 +152,7 @@ fn ctrl_c_stops_after_the_pass_and_writes_what_is_done() {
     );
     assert!(stderr.contains("stopped early"), "{stderr}");
     let n = samples_written(dir.path());
-    assert!(n >= 1 && n < 16_000_000, "{n} samples");
+    assert!((1..16_000_000).contains(&n), "{n} samples");
     only(dir.path(), &["out.exr", "out.png", "scene.toml"]);
 }
 
@@ -178,6 +181,6 @@ fn a_time_limit_stops_between_passes_and_writes() {
     assert!(status.success(), "{stderr}");
     assert!(stderr.contains("stopped early"), "{stderr}");
     let n = samples_written(dir.path());
-    assert!(n >= 1 && n < 16_000_000, "{n} samples");
+    assert!((1..16_000_000).contains(&n), "{n} samples");
     only(dir.path(), &["out.exr", "out.png", "scene.toml"]);
 }

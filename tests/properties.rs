@@ -2,6 +2,8 @@
 //! invariances physics gives (a light of zero intensity changes nothing; scaling every
 //! intensity and the environment by k scales the image by k), and the scene loader never
 //! panics, on arbitrary bytes, arbitrary TOML, or a valid scene mutated at random.
+// Per-channel loops over [f64; 3] read better indexed (as in the library).
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 

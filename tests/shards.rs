@@ -2,6 +2,8 @@
 //! of every pixel, `merge` combines shards into exactly the whole render and refuses what
 //! is not one render, and `render --pixel X,Y --sample N` replays the very sample a render
 //! took.
+// Per-channel loops over [f64; 3] read better indexed (as in the library).
+#![allow(clippy::needless_range_loop)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

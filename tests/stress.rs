@@ -15,6 +15,8 @@
 //! h_k the smallest distance from light k to the rays of the pixel. Every sample of a
 //! surface term obeys its bound; the medium's free-flight technique only in the mean, so
 //! each pixel mean must be below the bound plus 5 of its standard deviations.
+// Per-channel loops over [f64; 3] read better indexed (as in the library).
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 
