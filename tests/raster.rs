@@ -2,9 +2,9 @@
 //! exact, against the known sign and order of its error where it is not, and against
 //! direct evaluations of its formulas at hand-picked points.
 //!
-//! Media: the path tracer does not render [medium] yet (build refuses it), so the
-//! "fog whose in-scattered radiance is uniform" agreement test waits for the media issue;
-//! the fog formulas are tested here on scenes whose `medium` is set after building.
+//! Fog: where the in-scattered radiance is uniform the model is exact (DESIGN.md: an
+//! absorbing-emitting medium gives L = T L_surface + (1 - T) L_e); with albedo 0 it is
+//! zero, and the path tracer's absorbing fog must equal the model with light_attenuation.
 
 mod common;
 
@@ -28,15 +28,11 @@ fn desc(text: &str) -> SceneDesc {
     SceneDesc::parse(Path::new("test.toml"), Path::new("."), text).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The scene with the given integrator; a [medium] is set after building (build refuses
-/// media until the path tracer renders them), so only the raster model sees it.
+/// The scene with the given integrator.
 fn build(text: &str, integrator: IntegratorKind) -> Scene {
     let mut d = desc(text);
     d.render.integrator = integrator;
-    let medium = d.medium.take();
-    let mut scene = Scene::build(&d).unwrap_or_else(|e| panic!("{e}"));
-    scene.medium = medium;
-    scene
+    Scene::build(&d).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn path_and_raster(text: &str) -> (RenderResult, RenderResult) {
@@ -669,5 +665,46 @@ fn a_raster_render_is_the_model_at_each_pixel_centre_with_one_sample() {
         for c in 0..3 {
             assert_eq!(p.mean[c], want[c], "pixel {i}");
         }
+    }
+}
+
+/// Absorbing fog (albedo 0: the in-scattered radiance is uniformly zero, and so is the
+/// fog colour "auto") with `light_attenuation`: the model is exact, for distance fog and
+/// for height fog, bounded or not, so path and raster agree within the path's noise.
+#[test]
+fn absorbing_fog_with_light_attenuation_is_where_path_and_raster_agree() {
+    for medium in [
+        "density = 0.3\nalbedo = 0.0",
+        "density = 0.6\nfalloff = 0.7\nbase_height = 0.2\nalbedo = 0.0",
+        "density = 0.5\nalbedo = 0.0\nbounds = { min = [-1.0, -1.0, -1.0], max = [1.5, 2.0, 1.0] }",
+    ] {
+        let text = plane_scene(
+            "albedo = 0.7",
+            "[[light]]\nkind = \"point\"\nposition = [0.3, 1.4, 0.2]\nintensity = 5.0\n[[light]]\nkind = \"spot\"\nposition = [-0.5, 2.0, 0.0]\ndirection = [0.1, -1.0, 0.0]\ninner_angle = 20.0\nouter_angle = 35.0\nintensity = 9.0",
+            &format!("[medium]\n{medium}\n[raster]\nlight_attenuation = true\n"),
+        );
+        let (path, raster) = path_and_raster(&text);
+        let (mut max_z, mut sum_z, mut n) = (0.0f64, 0.0, 0usize);
+        for (p, r) in path.film.pixels.iter().zip(&raster.film.pixels) {
+            let (vp, vr) = (p.var_of_mean(), r.var_of_mean());
+            for c in 0..3 {
+                let v = (vp[c] + vr[c]).max((1e-5 * r.mean[c]).powi(2));
+                if v > 0.0 {
+                    let z = (p.mean[c] - r.mean[c]) / v.sqrt();
+                    max_z = max_z.max(z.abs());
+                    sum_z += z;
+                    n += 1;
+                }
+            }
+        }
+        assert!(
+            raster.film.pixels.iter().any(|p| p.mean[0] > 0.01),
+            "{medium}: the scene is lit"
+        );
+        assert_z(
+            &format!("absorbing fog {medium}"),
+            (max_z, sum_z / n.max(1) as f64, n),
+            6.0,
+        );
     }
 }

@@ -203,16 +203,15 @@ fn fog_rows_follow_the_medium() {
     assert!(leg.desc.raster.light_attenuation);
     assert!(notes.iter().all(|n| !n.contains("no [medium]")));
 
-    // While build refuses media, validate says why and writes nothing.
+    // The fog rows render end to end and are reported.
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("out");
-    match validate(&desc(&with_medium), &opts(&dir), &AtomicBool::new(false)) {
-        Err(e) => {
-            assert!(e.to_string().contains("[medium]"), "{e}");
-            assert!(!dir.exists());
-        }
-        Ok(report) => assert!(report.rows.iter().any(|r| r.name == "fog off")),
+    let report = validate(&desc(&with_medium), &opts(&dir), &AtomicBool::new(false))
+        .unwrap_or_else(|e| panic!("{e}"));
+    for n in ["fog off", "fog only", "light leg through fog"] {
+        assert!(report.rows.iter().any(|r| r.name == n), "{n} not reported");
     }
+    assert!(dir.join("path.exr").exists() && dir.join("raster.exr").exists());
 }
 
 #[test]
