@@ -148,6 +148,56 @@ impl Film {
     }
 }
 
+/// How converged a film is: the relative standard error of each pixel mean,
+/// sqrt(mean of the channels' variances of the mean) / (mean of the channels), with pixels
+/// darker than 1% of the image's mean measured against that floor instead (a black pixel has
+/// no relative error to speak of).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Convergence {
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+    /// The fraction of pixels at or below 1%.
+    pub within_1_percent: f64,
+}
+
+impl Film {
+    /// The relative standard error per pixel (see [`Convergence`]).
+    pub fn relative_errors(&self) -> Vec<f64> {
+        let means: Vec<f64> = self
+            .pixels
+            .iter()
+            .map(|p| (p.mean[0] + p.mean[1] + p.mean[2]) / 3.0)
+            .collect();
+        let image_mean = means.iter().sum::<f64>() / means.len().max(1) as f64;
+        let floor = (0.01 * image_mean).max(f64::MIN_POSITIVE);
+        self.pixels
+            .iter()
+            .zip(&means)
+            .map(|(p, m)| {
+                let v = p.var_of_mean();
+                ((v[0] + v[1] + v[2]) / 3.0).sqrt() / m.max(floor)
+            })
+            .collect()
+    }
+
+    /// Median, 99th percentile and maximum of the relative standard errors.
+    pub fn convergence(&self) -> Convergence {
+        let mut e = self.relative_errors();
+        if e.is_empty() {
+            return Convergence::default();
+        }
+        e.sort_by(f64::total_cmp);
+        let at = |q: f64| e[((e.len() - 1) as f64 * q).round() as usize];
+        Convergence {
+            median: at(0.5),
+            p99: at(0.99),
+            max: e[e.len() - 1],
+            within_1_percent: e.iter().filter(|&&x| x <= 0.01).count() as f64 / e.len() as f64,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

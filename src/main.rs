@@ -138,6 +138,7 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             None => PathBuf::from("showcase"),
         },
     };
+    check_output_folder(&out)?;
     let opts = RenderOptions {
         threads: a.threads,
         samples: 0..u64::from(scene.render.spp),
@@ -163,6 +164,13 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
     }
     if !a.quiet {
         let s = &result.stats;
+        let conv = result.film.convergence();
+        eprintln!(
+            "relative standard error per pixel: median {:.2}%, 99th percentile {:.2}%, {:.0}% of pixels at or below 1%",
+            conv.median * 100.0,
+            conv.p99 * 100.0,
+            conv.within_1_percent * 100.0
+        );
         eprintln!(
             "wrote {} and {} ({}x{}, {} spp{}, {:.2} s, {:.2} Mrays/s)",
             exr.display(),
@@ -229,6 +237,34 @@ fn cmd_validate(a: &ValidateArgs) -> Result<()> {
     Ok(())
 }
 
+/// The error and its causes, leaving out a cause whose text the message already contains.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg = format!("{msg}: {c}");
+        }
+    }
+    msg
+}
+
+/// Refuses an output name whose folder does not exist, before any rendering is done.
+fn check_output_folder(out: &Path) -> Result<()> {
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!(
+            "cannot write {}: the folder {} does not exist",
+            out.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -239,7 +275,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             ExitCode::FAILURE
         }
     }
