@@ -227,26 +227,7 @@ pub fn clip_to_box(
     d: DVec3,
     len: f64,
 ) -> Option<(f64, f64)> {
-    if !(len > 0.0) {
-        return None;
-    }
-    let Some((lo, hi)) = bounds else {
-        return Some((0.0, len));
-    };
-    let (mut t0, mut t1) = (0.0f64, len);
-    for axis in 0..3 {
-        let (oi, di) = (o[axis], d[axis]);
-        if di == 0.0 {
-            if oi < lo[axis] || oi > hi[axis] {
-                return None;
-            }
-            continue;
-        }
-        let (ta, tb) = ((lo[axis] - oi) / di, (hi[axis] - oi) / di);
-        t0 = t0.max(ta.min(tb));
-        t1 = t1.min(ta.max(tb));
-    }
-    (t0 < t1).then_some((t0, t1))
+    crate::medium::clip_to_bounds(bounds, o, d, len)
 }
 
 /// One light's incident term at p: the direction l (unit) and point it comes from, and the

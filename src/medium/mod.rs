@@ -64,6 +64,38 @@ use glam::DVec3;
 pub use free_flight::{FreeFlight, FreeFlightMethod};
 pub use transmittance::TransmittanceEstimator;
 
+/// The part `(t0, t1)` of `[0, t_max]` whose points `o + t d` lie inside the box `bounds`
+/// (slabs), or `None` if it is empty; without a box it is `(0, t_max)`. `t_max` may be
+/// `+inf`; `d` need not be unit. A ray touching the box in a single point gives `None`.
+pub fn clip_to_bounds(
+    bounds: Option<(DVec3, DVec3)>,
+    o: DVec3,
+    d: DVec3,
+    t_max: f64,
+) -> Option<(f64, f64)> {
+    if t_max.is_nan() || t_max <= 0.0 {
+        return None;
+    }
+    let Some((lo, hi)) = bounds else {
+        return Some((0.0, t_max));
+    };
+    let (mut t0, mut t1) = (0.0f64, t_max);
+    for axis in 0..3 {
+        let (oi, di) = (o[axis], d[axis]);
+        if di == 0.0 {
+            // Parallel to the slab: inside it for every t, or never
+            if oi < lo[axis] || oi > hi[axis] {
+                return None;
+            }
+            continue;
+        }
+        let (ta, tb) = ((lo[axis] - oi) / di, (hi[axis] - oi) / di);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+    }
+    (t0 < t1).then_some((t0, t1))
+}
+
 /// Noise modulation of a medium: sigma_t is multiplied by `1 + amplitude * fbm(p * frequency)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoiseParams {
@@ -234,27 +266,7 @@ impl Medium {
     /// Without bounds it is `(0, t_max)`, whatever the density. `t_max` may be `+inf`; `d` need not be unit (or even
     /// non-zero). A ray touching the box in a single point gives `None`.
     pub fn clip(&self, o: DVec3, d: DVec3, t_max: f64) -> Option<(f64, f64)> {
-        if t_max.is_nan() || t_max <= 0.0 {
-            return None;
-        }
-        let Some((lo, hi)) = self.bounds else {
-            return Some((0.0, t_max));
-        };
-        let (mut t0, mut t1) = (0.0f64, t_max);
-        for axis in 0..3 {
-            let (oi, di) = (o[axis], d[axis]);
-            if di == 0.0 {
-                // Parallel to the slab: inside it for every t, or never
-                if oi < lo[axis] || oi > hi[axis] {
-                    return None;
-                }
-                continue;
-            }
-            let (ta, tb) = ((lo[axis] - oi) / di, (hi[axis] - oi) / di);
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
-        }
-        (t0 < t1).then_some((t0, t1))
+        clip_to_bounds(self.bounds, o, d, t_max)
     }
 
     /// An upper bound of sigma_t on the segment `[t0, t1]` of `o + t d` (bounds ignored, `t1` may be `+inf`), 1/m:
