@@ -16,8 +16,10 @@ use std::path::Path;
 use verity::SceneDesc;
 use verity::image::exr::read_exr;
 
-/// (scene, spp of the test render, width and height overrides).
-const SCENES: &[(&str, u32, Option<(u32, u32)>)] = &[
+/// A scene, the spp of its test render, and width and height overrides.
+type Case = (&'static str, u32, Option<(u32, u32)>);
+
+const SCENES: &[Case] = &[
     ("distance_fog", 32, None),
     ("gamma", 16, None),
     ("gamma_linear", 16, None),
