@@ -23,7 +23,7 @@ for name in distance_fog gamma height_fog spot line_light noise_fog showcase; do
   {
     echo "### $name"
     echo
-    sed -n '2,3p' "scenes/$name.toml" | sed 's/^# //'
+    head -n 1 "scenes/$name.toml" | sed 's/^# //'
     echo
     echo "![$name: ground truth, raster model, error](docs/gallery/$name.png)"
     echo
