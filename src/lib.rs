@@ -12,6 +12,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analytic;
+pub mod bench;
 pub mod camera;
 pub mod compare;
 pub mod film;

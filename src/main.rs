@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 
-use verity::render::{RenderOptions, render};
+use verity::render::{RenderControl, RenderOptions, render_with};
 use verity::scene::builtin;
 use verity::{Scene, SceneDesc};
 
@@ -33,6 +33,65 @@ enum Command {
     /// Render ground truth and the raster model of a scene and report what each
     /// approximation costs (DIR/report.md, report.json, one PNG per row, path.exr, raster.exr).
     Validate(ValidateArgs),
+    /// Error against run time per estimator configuration: DIR/bench.csv, bench.json,
+    /// bench.png (log-log plot) and summary.md (time to a target error, speed-ups).
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Scene files (TOML); without any, the built-in suite (scenes/bench/*.toml).
+    scenes: Vec<PathBuf>,
+    /// The reference image (one scene only); default: rendered with every key auto.
+    #[arg(long, value_name = "REF.exr", conflicts_with = "reference_spp")]
+    reference: Option<PathBuf>,
+    /// Samples per pixel of the rendered reference (with another seed).
+    #[arg(long, value_name = "N", default_value_t = 4096)]
+    reference_spp: u64,
+    /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
+    /// medium_sampling, line_sampling, march_step); repeat for more. Default: a set per scene.
+    #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
+    configs: Vec<String>,
+    /// The configuration speed-ups are measured against.
+    #[arg(long, value_name = "NAME")]
+    baseline: Option<String>,
+    /// The error of the summary's times (default: the largest final RMSE, reached by all).
+    #[arg(long, value_name = "E")]
+    target_rmse: Option<f64>,
+    /// Output folder.
+    #[arg(short, long, value_name = "DIR", default_value = "bench")]
+    output: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// Per configuration and scene: no new level starts after this many seconds.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    max_seconds: f64,
+    /// The largest level, samples per pixel.
+    #[arg(long, value_name = "N", default_value_t = 1 << 16)]
+    max_spp: u64,
+    /// Image width (overrides each scene's [render] width).
+    #[arg(long, value_name = "W")]
+    width: Option<u32>,
+    /// Image height (overrides each scene's [render] height).
+    #[arg(long, value_name = "H")]
+    height: Option<u32>,
+    /// No line per level on stderr.
+    #[arg(short, long)]
+    quiet: bool,
+    /// Instead of the curves: rays/s of `render` (1 and 2 threads) against bare obvhs on the
+    /// same recorded rays, on the showcase scene (or the one SCENE given).
+    #[arg(long, conflicts_with = "skips")]
+    rays: bool,
+    /// Instead of the curves: each skip of the plan, measured by a pair of renders.
+    #[arg(long)]
+    skips: bool,
+    /// Samples per pixel of each render of --rays (default 4) and --skips (default 64).
+    #[arg(long, value_name = "N")]
+    spp: Option<u64>,
+    /// Repeats of each timing of --rays and --skips (medians are reported).
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    repeats: usize,
 }
 
 #[derive(Args, Debug)]
@@ -85,6 +144,13 @@ struct RenderArgs {
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
+    /// Adaptive sampling: stop each pixel once the estimated relative standard error of its
+    /// mean is at most E, and the render when every pixel has (or at --spp, default 65536).
+    #[arg(long, value_name = "E")]
+    target_error: Option<f64>,
+    /// Print the plan: what the scene needs, what is chosen and what is skipped.
+    #[arg(short, long)]
+    verbose: bool,
 }
 
 fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
@@ -106,6 +172,10 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
     let mut desc = load_desc(a.scene.as_deref())?;
     if let Some(s) = positive("spp", a.spp, 1 << 24)? {
         desc.render.spp = s;
+    }
+    let target_error = target_error_arg(a.target_error)?;
+    if target_error.is_some() && a.spp.is_none() {
+        desc.render.spp = TARGET_ERROR_SPP_CAP;
     }
     if let Some(w) = positive("width", a.width, 16384)? {
         desc.render.width = w;
@@ -131,6 +201,9 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             eprintln!("note: {n}");
         }
     }
+    if a.verbose {
+        print_settings(&scene);
+    }
     let out = match &a.output {
         Some(o) => o.clone(),
         None => match &a.scene {
@@ -145,7 +218,11 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
         time_limit,
     };
     let interrupted = AtomicBool::new(false);
-    let result = render(&scene, &opts, &interrupted);
+    let ctl = RenderControl {
+        target_error,
+        ..RenderControl::default()
+    };
+    let result = render_with(&scene, &opts, &ctl, &interrupted);
     let image = verity::output::to_image(&scene, &result, opts.samples.start);
     let (exr, png) = verity::output::write_outputs(&image, verity::output::encoding(&scene), &out)?;
     if result.stats.nonfinite_samples > 0 {
@@ -178,7 +255,160 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             s.seconds,
             s.rays() as f64 / s.seconds / 1e6
         );
+        if let Some(e) = target_error {
+            report_target_error(&result, e);
+        }
     }
+    Ok(())
+}
+
+/// The per-pixel cap of `render --target-error` without --spp.
+const TARGET_ERROR_SPP_CAP: u32 = 1 << 16;
+
+fn target_error_arg(e: Option<f64>) -> Result<Option<f64>> {
+    match e {
+        Some(e) if !(e > 0.0 && e.is_finite()) => {
+            bail!("--target-error must be a positive relative error (e.g. 0.01), not {e}")
+        }
+        e => Ok(e),
+    }
+}
+
+/// `render -v`: the plan of the path integrator, or the raster settings.
+fn print_settings(scene: &Scene) {
+    match verity::render::Settings::of(scene) {
+        verity::render::Settings::Path(plan) => eprint!("{plan}"),
+        verity::render::Settings::Raster(r) => eprintln!("raster model: {r:?}"),
+    }
+}
+
+/// After `render --target-error`: where the samples went and the error estimate.
+fn report_target_error(result: &verity::render::RenderResult, e: f64) {
+    let film = &result.film;
+    let counts: Vec<u64> = film.pixels.iter().map(|p| p.n).collect();
+    let converged = film
+        .pixels
+        .iter()
+        .filter(|p| verity::render::pixel_rel_error(p) <= e)
+        .count();
+    let (lo, hi) = (
+        counts.iter().min().copied().unwrap_or(0),
+        counts.iter().max().copied().unwrap_or(0),
+    );
+    let mean = counts.iter().sum::<u64>() as f64 / counts.len().max(1) as f64;
+    eprintln!(
+        "target error {e}: {converged} of {} pixels converged; samples per pixel {lo}..{hi} (mean {mean:.1}); estimated relative standard error of the image {:.3e}",
+        counts.len(),
+        verity::render::image_rel_error(film)
+    );
+}
+
+/// `bench --rays` and `bench --skips`.
+fn cmd_bench_extra(a: &BenchArgs) -> Result<()> {
+    use verity::bench::{rays, skips};
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("creating {}", a.output.display()))?;
+    let write = |name: &str, text: &str| -> Result<()> {
+        let p = a.output.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
+    };
+    if a.rays {
+        if a.scenes.len() > 1 {
+            bail!("--rays takes at most one scene");
+        }
+        let mut desc = load_desc(a.scenes.first().map(PathBuf::as_path))?;
+        if let Some(w) = positive("width", a.width, 16384)? {
+            desc.render.width = w;
+        }
+        if let Some(h) = positive("height", a.height, 16384)? {
+            desc.render.height = h;
+        }
+        desc.render.spp = desc.render.spp.max(2);
+        let scene = Scene::build(&desc)?;
+        let r = rays::measure(&scene, a.spp.unwrap_or(4), a.repeats, !a.quiet)
+            .context("the scene has no triangles for bare obvhs")?;
+        let md = rays::markdown(&r);
+        print!("{md}");
+        write("rays.md", &md)?;
+        write("rays.json", &serde_json::to_string_pretty(&r)?)?;
+    } else {
+        let rows = skips::measure(a.spp.unwrap_or(64), a.threads, a.repeats, !a.quiet)?;
+        let md = skips::markdown(&rows);
+        print!("{md}");
+        write("skips.md", &md)?;
+        write("skips.json", &serde_json::to_string_pretty(&rows)?)?;
+    }
+    Ok(())
+}
+
+fn cmd_bench(a: &BenchArgs) -> Result<()> {
+    use verity::bench::{self, BenchConfig, BenchOptions, ReferenceSource};
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    if !(a.max_seconds > 0.0) {
+        bail!("--max-seconds must be positive");
+    }
+    if a.max_spp == 0 || a.reference_spp < 2 {
+        bail!("--max-spp must be at least 1 and --reference-spp at least 2");
+    }
+    if a.rays || a.skips {
+        return cmd_bench_extra(a);
+    }
+    let scenes = if a.scenes.is_empty() {
+        bench::suite()?
+    } else {
+        a.scenes.clone()
+    };
+    if a.reference.is_some() && scenes.len() != 1 {
+        bail!("--reference takes one scene; {} given", scenes.len());
+    }
+    let configs: Vec<BenchConfig> = a
+        .configs
+        .iter()
+        .map(|c| BenchConfig::parse(c))
+        .collect::<Result<_>>()?;
+    let opts = BenchOptions {
+        threads: a.threads,
+        max_seconds: a.max_seconds,
+        max_spp: a.max_spp,
+        reference: match &a.reference {
+            Some(p) => ReferenceSource::File(p.clone()),
+            None => ReferenceSource::Render {
+                spp: a.reference_spp,
+            },
+        },
+        baseline: a.baseline.clone(),
+        target_rmse: a.target_rmse,
+        verbose: !a.quiet,
+    };
+    let interrupted = AtomicBool::new(false);
+    let mut runs = Vec::new();
+    for path in &scenes {
+        let mut desc = SceneDesc::load(path)?;
+        if let Some(w) = positive("width", a.width, 16384)? {
+            desc.render.width = w;
+        }
+        if let Some(h) = positive("height", a.height, 16384)? {
+            desc.render.height = h;
+        }
+        let cs = if configs.is_empty() {
+            bench::default_configs(&desc)
+        } else {
+            configs.clone()
+        };
+        let name = path
+            .file_stem()
+            .map_or("scene".into(), |s| s.to_string_lossy().into_owned());
+        runs.push(bench::run_scene(&name, &desc, &cs, &opts, &interrupted)?);
+        // Write after every scene: a long suite leaves its results so far.
+        bench::write_outputs(&runs, &a.output)?;
+    }
+    print!("{}", bench::markdown(&runs));
+    println!(
+        "wrote {0}/bench.csv, bench.json, bench.png and summary.md",
+        a.output.display()
+    );
     Ok(())
 }
 
@@ -235,6 +465,7 @@ fn main() -> ExitCode {
         Command::Render(a) => cmd_render(a),
         Command::Compare(a) => return ExitCode::from(verity::compare::run(a) as u8),
         Command::Validate(a) => cmd_validate(a),
+        Command::Bench(a) => cmd_bench(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,7 +13,8 @@ use std::time::{Duration, Instant};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use crate::film::Film;
+use crate::film::{Film, PixelStats};
+use crate::image::metrics::REL_MSE_EPSILON;
 use crate::integrator::SurfacePoint;
 use crate::integrator::path::{self, Counters};
 use crate::integrator::raster::{self, RasterSettings};
@@ -33,6 +34,54 @@ pub struct RenderOptions {
     pub progress: bool,
     /// Stop after this much time, between passes.
     pub time_limit: Option<Duration>,
+}
+
+/// Controls beyond [`RenderOptions`], for `render --target-error` and `bench`.
+#[derive(Clone, Debug)]
+pub struct RenderControl {
+    /// Adaptive sampling: a pixel stops once the estimated relative standard error of its
+    /// mean ([`pixel_rel_error`]) is at most this, and the render once every pixel has.
+    pub target_error: Option<f64>,
+    /// Samples every pixel takes before it may stop (variance estimates need a few).
+    pub min_samples: u64,
+    /// Compute the first-hit AOVs (skip them when nothing writes them).
+    pub aovs: bool,
+}
+
+impl Default for RenderControl {
+    fn default() -> Self {
+        RenderControl {
+            target_error: None,
+            min_samples: 16,
+            aovs: true,
+        }
+    }
+}
+
+/// The estimated relative standard error of a pixel mean: the root mean over the channels
+/// of Var[mean] / (mean^2 + [`REL_MSE_EPSILON`]), the relMSE that `compare` would measure
+/// against the converged image, estimated from the pixel's own samples. +inf below two.
+pub fn pixel_rel_error(p: &PixelStats) -> f64 {
+    if p.n < 2 {
+        return f64::INFINITY;
+    }
+    let v = p.var_of_mean();
+    let rel: f64 = (0..3)
+        .map(|c| v[c] / (p.mean[c] * p.mean[c] + REL_MSE_EPSILON))
+        .sum::<f64>()
+        / 3.0;
+    rel.sqrt()
+}
+
+/// The estimated relative standard error of the whole image: sqrt of the mean over pixels
+/// of [`pixel_rel_error`]^2 (an estimate of sqrt(relMSE) against the converged image).
+pub fn image_rel_error(film: &Film) -> f64 {
+    let sum: f64 = film
+        .pixels
+        .iter()
+        .map(|p| pixel_rel_error(p).powi(2))
+        .sum();
+    (sum / film.pixels.len().max(1) as f64).sqrt()
 }
 
 /// First-hit AOVs of the pixel-centre ray.
@@ -151,14 +200,31 @@ fn aovs(scene: &Scene) -> Aovs {
 
 /// Renders the scene's film over the given sample range.
 pub fn render(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> RenderResult {
+    render_with(scene, opts, &RenderControl::default(), interrupted)
+}
+
+/// Renders with adaptive stopping and output choices ([`RenderControl`]). A pixel's samples
+/// are still its indices `samples.start, +1, ...` in order: a pixel that stops has taken a
+/// prefix of them, so the film depends only on the stopping rule, not on thread count.
+pub fn render_with(
+    scene: &Scene,
+    opts: &RenderOptions,
+    ctl: &RenderControl,
+    interrupted: &AtomicBool,
+) -> RenderResult {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.unwrap_or(0))
         .build()
         .expect("a thread pool");
-    pool.install(|| render_in_pool(scene, opts, interrupted))
+    pool.install(|| render_in_pool(scene, opts, ctl, interrupted))
 }
 
-fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool) -> RenderResult {
+fn render_in_pool(
+    scene: &Scene,
+    opts: &RenderOptions,
+    ctl: &RenderControl,
+    interrupted: &AtomicBool,
+) -> RenderResult {
     let start = Instant::now();
     let (w, h) = (scene.render.width as usize, scene.render.height as usize);
     let settings = Settings::of(scene);
@@ -183,15 +249,21 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
     let mut done = 0u64;
     let mut pass = 1u64;
     let mut stopped_early = false;
+    // Adaptive sampling: pixels still taking samples.
+    let mut active = vec![true; w * h];
     while done < total {
         let n = pass.min(total - done);
         let first = opts.samples.start + done;
         film.pixels
             .par_chunks_mut(w)
+            .zip(active.par_chunks(w))
             .enumerate()
-            .for_each(|(y, row)| {
+            .for_each(|(y, (row, row_active))| {
                 let mut c = Counters::default();
                 for (x, px) in row.iter_mut().enumerate() {
+                    if !row_active[x] {
+                        continue;
+                    }
                     for s in first..first + n {
                         let l = sample_pixel(scene, &settings, x, y, s, &mut c);
                         if l.iter().all(|v| v.is_finite()) {
@@ -218,6 +290,18 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
             "{done}/{total} spp, {:.2} Mrays/s",
             rays as f64 / secs / 1e6
         ));
+        // Adaptive sampling: stop the pixels that have converged, and the render with the last.
+        if let Some(e) = ctl.target_error
+            && done >= ctl.min_samples
+        {
+            active
+                .par_iter_mut()
+                .zip(film.pixels.par_iter())
+                .for_each(|(a, p)| *a = *a && pixel_rel_error(p) > e);
+            if !active.contains(&true) {
+                break;
+            }
+        }
         if interrupted.load(Ordering::Relaxed)
             || opts.time_limit.is_some_and(|t| start.elapsed() >= t)
         {
@@ -226,7 +310,11 @@ fn render_in_pool(scene: &Scene, opts: &RenderOptions, interrupted: &AtomicBool)
         }
     }
     bar.finish_and_clear();
-    let aovs = aovs(scene);
+    let aovs = if ctl.aovs {
+        aovs(scene)
+    } else {
+        Aovs::default()
+    };
     RenderResult {
         film,
         aovs,

@@ -6,13 +6,20 @@
 //! ignores boxes closer than 1e-4 units along the ray, which would swallow whole scenes a
 //! millimetre across, and the scaling makes that floor a constant fraction of the scene.
 //! Directions stay unit length, so t scales by the same factor.
+//!
+//! For benchmarks (issue 2's figure) it also holds [`BareObvhs`], obvhs as its own examples
+//! use it (its `Triangle::intersect`, `build_cwbvh_from_tris`), and a ray recorder: while
+//! [`start_recording`] is in force every query of every `Accel` is also stored, so a
+//! render's exact ray mix can be replayed through both.
 
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use glam::{Affine3A, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
-use obvhs::cwbvh::builder::build_cwbvh;
+use obvhs::cwbvh::builder::{build_cwbvh, build_cwbvh_from_tris};
 use obvhs::ray::{Ray as BvhRay, RayHit};
 use obvhs::{Boundable, BvhBuildParams};
 
@@ -203,6 +210,9 @@ impl Accel {
     #[inline]
     pub fn closest(&self, o: Vec3, d: Vec3, t_max: f32) -> Option<Hit> {
         let bvh = self.bvh.as_ref()?;
+        if RECORDING.load(Ordering::Relaxed) {
+            record(o, d, t_max, false);
+        }
         let ray = BvhRay::new(
             Vec3A::from(o * self.scale),
             Vec3A::from(d),
@@ -234,6 +244,9 @@ impl Accel {
         let Some(bvh) = self.bvh.as_ref() else {
             return false;
         };
+        if RECORDING.load(Ordering::Relaxed) {
+            record(o, d, t_max, true);
+        }
         let ray = BvhRay::new(
             Vec3A::from(o * self.scale),
             Vec3A::from(d),
@@ -245,27 +258,148 @@ impl Accel {
         })
     }
 
-    /// The bare obvhs rates for benchmarking: closest-hit traversal with obvhs's own
-    /// triangle test on the same BVH (spheres use ours), returning hit count.
-    pub fn bare_closest_count(&self, rays: &[(Vec3, Vec3, f32)]) -> usize {
-        let Some(bvh) = self.bvh.as_ref() else {
-            return 0;
-        };
-        let mut hits = 0;
-        for &(o, d, t_max) in rays {
-            let ray = BvhRay::new(
-                Vec3A::from(o * self.scale),
-                Vec3A::from(d),
-                0.0,
-                t_max * self.scale,
-            );
-            let mut hit = RayHit::none();
-            if bvh.ray_traverse(ray, &mut hit, |r, id| {
-                Self::intersect_prim(&self.prims[id], r, r.tmax).0
-            }) {
-                hits += 1;
+    /// The power-of-two factor from world space to BVH space.
+    pub fn scale(&self) -> f32 {
+        self.scale
+    }
+}
+
+/// A query as the renderer made it (world space), for replay.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TracedRay {
+    pub o: Vec3,
+    /// Unit direction.
+    pub d: Vec3,
+    /// Metres; may be infinite.
+    pub t_max: f32,
+    /// An occlusion query (any hit) rather than a closest hit.
+    pub occlusion: bool,
+}
+
+static RECORDING: AtomicBool = AtomicBool::new(false);
+static RECORDED: Mutex<(Vec<TracedRay>, usize)> = Mutex::new((Vec::new(), 0));
+
+#[cold]
+#[inline(never)]
+fn record(o: Vec3, d: Vec3, t_max: f32, occlusion: bool) {
+    let mut r = RECORDED.lock().expect("no panics while held");
+    if r.0.len() < r.1 {
+        r.0.push(TracedRay {
+            o,
+            d,
+            t_max,
+            occlusion,
+        });
+    }
+}
+
+/// Starts storing every BVH query of this process (up to `limit` of them). A benchmark
+/// tool: the store is global, so record one render at a time.
+pub fn start_recording(limit: usize) {
+    let mut r = RECORDED.lock().expect("no panics while held");
+    *r = (Vec::new(), limit);
+    RECORDING.store(true, Ordering::Relaxed);
+}
+
+/// Stops recording and returns the queries stored since [`start_recording`].
+pub fn stop_recording() -> Vec<TracedRay> {
+    RECORDING.store(false, Ordering::Relaxed);
+    std::mem::take(&mut RECORDED.lock().expect("no panics while held").0)
+}
+
+/// obvhs as its examples use it: a CWBVH from `build_cwbvh_from_tris` over obvhs
+/// `Triangle`s, intersected by `Triangle::intersect` (no culling, no spheres), in the
+/// same scaled space as [`Accel`].
+pub struct BareObvhs {
+    bvh: CwBvh,
+    /// In BVH order.
+    tris: Vec<obvhs::triangle::Triangle>,
+    scale: f32,
+}
+
+impl BareObvhs {
+    /// Builds over the non-degenerate triangles, scaled by `scale` (use [`Accel::scale`]).
+    /// None when there are none.
+    pub fn build(triangles: &[Triangle], scale: f32) -> Option<BareObvhs> {
+        let tris: Vec<obvhs::triangle::Triangle> = triangles
+            .iter()
+            .filter(|t| !t.is_degenerate())
+            .map(|t| {
+                let [v0, v1, v2] = t.p.map(|p| Vec3A::from(p * scale));
+                obvhs::triangle::Triangle { v0, v1, v2 }
+            })
+            .collect();
+        if tris.is_empty() {
+            return None;
+        }
+        let bvh = build_cwbvh_from_tris(
+            &tris,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        // Reorder once, as obvhs's cornell_box example does.
+        let tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| tris[i as usize])
+            .collect();
+        Some(BareObvhs { bvh, tris, scale })
+    }
+
+    /// The closest hit distance (metres) along o + t d before t_max.
+    #[inline]
+    pub fn closest(&self, o: Vec3, d: Vec3, t_max: f32) -> Option<f32> {
+        let ray = BvhRay::new(
+            Vec3A::from(o * self.scale),
+            Vec3A::from(d),
+            0.0,
+            t_max * self.scale,
+        );
+        let mut hit = RayHit::none();
+        self.bvh
+            .ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r))
+            .then(|| hit.t / self.scale)
+    }
+
+    /// True when some triangle blocks o + t d before t_max.
+    #[inline]
+    pub fn occluded(&self, o: Vec3, d: Vec3, t_max: f32) -> bool {
+        let ray = BvhRay::new(
+            Vec3A::from(o * self.scale),
+            Vec3A::from(d),
+            0.0,
+            t_max * self.scale,
+        );
+        !self
+            .bvh
+            .ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
+    }
+
+    /// Replays queries: (closest hits found, occlusion queries blocked).
+    pub fn replay(&self, rays: &[TracedRay]) -> (u64, u64) {
+        let (mut hits, mut blocked) = (0, 0);
+        for r in rays {
+            if r.occlusion {
+                blocked += u64::from(self.occluded(r.o, r.d, r.t_max));
+            } else {
+                hits += u64::from(self.closest(r.o, r.d, r.t_max).is_some());
             }
         }
-        hits
+        (hits, blocked)
+    }
+}
+
+impl Accel {
+    /// Replays queries through this BVH: (closest hits found, occlusion queries blocked).
+    pub fn replay(&self, rays: &[TracedRay]) -> (u64, u64) {
+        let (mut hits, mut blocked) = (0, 0);
+        for r in rays {
+            if r.occlusion {
+                blocked += u64::from(self.occluded(r.o, r.d, r.t_max));
+            } else {
+                hits += u64::from(self.closest(r.o, r.d, r.t_max).is_some());
+            }
+        }
+        (hits, blocked)
     }
 }

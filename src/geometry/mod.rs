@@ -4,6 +4,6 @@ pub mod accel;
 pub mod ray;
 pub mod shapes;
 
-pub use accel::{Accel, Hit};
+pub use accel::{Accel, BareObvhs, Hit, TracedRay};
 pub use ray::{Ray, offset_origin};
 pub use shapes::{SphereInstance, Triangle};

@@ -133,11 +133,19 @@ fn shadow_medium(
         return 0.0;
     }
     let w = v / dist;
-    c.shadow += 1;
-    if scene.accel.occluded(p, w, dist * (1.0 - 1e-5)) {
-        return 0.0;
+    // No surfaces: no BVH query (and none counted).
+    if plan_has_surfaces(scene) {
+        c.shadow += 1;
+        if scene.accel.occluded(p, w, dist * (1.0 - 1e-5)) {
+            return 0.0;
+        }
     }
     vol.tr(p.as_dvec3(), w.as_dvec3(), f64::from(dist), rng)
+}
+
+#[inline]
+fn plan_has_surfaces(scene: &Scene) -> bool {
+    !scene.accel.is_empty()
 }
 
 /// The radiance arriving at the camera along `ray`.

@@ -1,0 +1,144 @@
+//! `render --target-error`: adaptive sampling stops converged pixels, its error estimate is
+//! honest against an independent high-spp reference, and it stays deterministic.
+
+mod common;
+
+use std::sync::atomic::AtomicBool;
+
+use verity::image::metrics::REL_MSE_EPSILON;
+use verity::render::{
+    RenderControl, RenderOptions, RenderResult, image_rel_error, pixel_rel_error, render_with,
+};
+
+/// A plane under a point light and the environment: the upper rows see only the
+/// environment (every sample the same: a uniform region), the lower rows the plane (noisy:
+/// jitter, environment sampling, bounces).
+const SCENE: &str = r#"
+[render]
+width = 24
+height = 16
+spp = 4096
+max_depth = 3
+seed = 11
+
+[camera]
+eye = [0.0, 1.0, 4.0]
+target = [0.0, 1.0, 0.0]
+fov_y = 60.0
+
+[environment]
+radiance = 0.3
+
+[[material]]
+name = "m"
+albedo = 0.6
+
+[[object]]
+shape = "plane"
+material = "m"
+scale = 20.0
+
+[[light]]
+kind = "point"
+position = [0.5, 1.5, 1.0]
+intensity = 3.0
+"#;
+
+fn adaptive(
+    scene: &verity::Scene,
+    e: f64,
+    threads: Option<usize>,
+    seed_samples: u64,
+) -> RenderResult {
+    let opts = RenderOptions {
+        threads,
+        samples: 0..seed_samples,
+        progress: false,
+        time_limit: None,
+    };
+    let ctl = RenderControl {
+        target_error: Some(e),
+        ..RenderControl::default()
+    };
+    render_with(scene, &opts, &ctl, &AtomicBool::new(false))
+}
+
+#[test]
+fn uniform_region_converges_with_fewer_samples_than_a_noisy_one() {
+    let scene = common::scene(SCENE);
+    let r = adaptive(&scene, 0.02, Some(2), 4096);
+    let (w, h) = (r.film.width, r.film.height);
+    // The top row sees the sky only, the bottom row the plane.
+    let top: Vec<u64> = (0..w).map(|x| r.film.pixels[x].n).collect();
+    let bottom: Vec<u64> = (0..w).map(|x| r.film.pixels[(h - 1) * w + x].n).collect();
+    assert!(top.iter().all(|&n| n == 16), "sky pixels stop at the minimum: {top:?}");
+    let mean_bottom = bottom.iter().sum::<u64>() as f64 / w as f64;
+    assert!(mean_bottom > 64.0, "plane pixels took more samples: {bottom:?}");
+    // Every pixel stopped by the rule (none ran into the cap).
+    assert!(r.film.pixels.iter().all(|p| pixel_rel_error(p) <= 0.02 && p.n < 4096));
+    assert!(image_rel_error(&r.film) <= 0.02);
+    assert!(!r.stats.stopped_early);
+}
+
+#[test]
+fn adaptive_render_is_deterministic_across_thread_counts() {
+    let scene = common::scene(SCENE);
+    let a = adaptive(&scene, 0.05, Some(1), 4096);
+    let b = adaptive(&scene, 0.05, Some(2), 4096);
+    assert_eq!(a.film.pixels, b.film.pixels);
+    // A pixel's samples are a prefix of its indices: a plain render of the same count
+    // gives the same statistics.
+    let i = a.film.pixels.len() - 3;
+    let n = a.film.pixels[i].n;
+    let plain = common::run(
+        &common::scene(&SCENE.replace("spp = 4096", &format!("spp = {n}"))),
+        Some(1),
+    );
+    // spp changes only whether one sample means the pixel centre (n > 1 here).
+    assert!(n > 1);
+    assert_eq!(plain.film.pixels[i], a.film.pixels[i]);
+}
+
+#[test]
+fn error_estimate_is_honest_against_a_high_spp_reference() {
+    let scene = common::scene(SCENE);
+    let e = 0.03;
+    let r = adaptive(&scene, e, Some(2), 4096);
+    // An independent reference: another seed, many samples.
+    let reference = common::run(
+        &common::scene(
+            &SCENE
+                .replace("seed = 11", "seed = 12345")
+                .replace("spp = 4096", "spp = 2048"),
+        ),
+        Some(2),
+    );
+    // Coverage: the error of each plane pixel against the reference, in units of the
+    // estimated standard error of the difference, is within 1.96 about 95% of the time.
+    let (mut inside, mut total) = (0usize, 0usize);
+    let (mut actual, mut predicted) = (0.0, 0.0);
+    for (t, rf) in r.film.pixels.iter().zip(&reference.film.pixels) {
+        let (vt, vr) = (t.var_of_mean(), rf.var_of_mean());
+        for c in 0..3 {
+            let d = t.mean[c] - rf.mean[c];
+            let s2 = vt[c] + vr[c];
+            let denom = rf.mean[c] * rf.mean[c] + REL_MSE_EPSILON;
+            actual += d * d / denom;
+            predicted += s2 / denom;
+            if s2 > 0.0 {
+                total += 1;
+                inside += usize::from(d.abs() <= 1.96 * s2.sqrt());
+            }
+        }
+    }
+    let coverage = inside as f64 / total as f64;
+    // Binomial standard error of a 95% coverage over `total` values, 4 sigma either way.
+    let se = (0.95 * 0.05 / total as f64).sqrt();
+    assert!(
+        (coverage - 0.95).abs() < 4.0 * se + 0.01,
+        "coverage {coverage:.3} of {total} values"
+    );
+    // The relMSE the estimate predicts against the one measured: equal within their noise.
+    let ratio = actual / predicted;
+    assert!((ratio - 1.0).abs() < 0.15, "measured / predicted relMSE = {ratio:.3}");
+}
