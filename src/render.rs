@@ -40,7 +40,8 @@ pub struct RenderOptions {
 #[derive(Clone, Debug)]
 pub struct RenderControl {
     /// Adaptive sampling: a pixel stops once the estimated relative standard error of its
-    /// mean ([`pixel_rel_error`]) is at most this, and the render once every pixel has.
+    /// mean ([`pixel_rel_error`]) is at most this at two checks in a row, and the render
+    /// once every pixel has stopped.
     pub target_error: Option<f64>,
     /// Samples every pixel takes before it may stop (variance estimates need a few).
     pub min_samples: u64,
@@ -57,6 +58,9 @@ impl Default for RenderControl {
         }
     }
 }
+
+/// Consecutive checks (between passes) that must find a pixel converged before it stops.
+const CONVERGED_CHECKS: u8 = 2;
 
 /// The estimated relative standard error of a pixel mean: the root mean over the channels
 /// of Var[mean] / (mean^2 + [`REL_MSE_EPSILON`]), the relMSE that `compare` would measure
@@ -251,6 +255,7 @@ fn render_in_pool(
     let mut stopped_early = false;
     // Adaptive sampling: pixels still taking samples.
     let mut active = vec![true; w * h];
+    let mut met = vec![0u8; w * h];
     while done < total {
         let n = pass.min(total - done);
         let first = opts.samples.start + done;
@@ -294,10 +299,18 @@ fn render_in_pool(
         if let Some(e) = ctl.target_error
             && done >= ctl.min_samples
         {
+            // A pixel stops at the second check in a row that finds it converged: stopping at
+            // the first would favour the pixels whose variance happens to be underestimated.
             active
                 .par_iter_mut()
+                .zip(met.par_iter_mut())
                 .zip(film.pixels.par_iter())
-                .for_each(|(a, p)| *a = *a && pixel_rel_error(p) > e);
+                .for_each(|((a, m), p)| {
+                    if *a {
+                        *m = if pixel_rel_error(p) <= e { *m + 1 } else { 0 };
+                        *a = *m < CONVERGED_CHECKS;
+                    }
+                });
             if !active.contains(&true) {
                 break;
             }

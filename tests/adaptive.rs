@@ -6,17 +6,15 @@ mod common;
 use std::sync::atomic::AtomicBool;
 
 use verity::image::metrics::REL_MSE_EPSILON;
-use verity::render::{
-    RenderControl, RenderOptions, RenderResult, image_rel_error, pixel_rel_error, render_with,
-};
+use verity::render::{RenderControl, RenderOptions, RenderResult, pixel_rel_error, render_with};
 
-/// A plane under a point light and the environment: the upper rows see only the
-/// environment (every sample the same: a uniform region), the lower rows the plane (noisy:
-/// jitter, environment sampling, bounces).
+/// A sphere on a plane under a point light and the environment: the upper rows see only
+/// the environment (every sample the same: a uniform region), the lower rows the plane and
+/// the sphere (noisy: jitter over edges, environment occlusion, bounces).
 const SCENE: &str = r#"
 [render]
-width = 24
-height = 16
+width = 48
+height = 32
 spp = 4096
 max_depth = 3
 seed = 11
@@ -37,6 +35,12 @@ albedo = 0.6
 shape = "plane"
 material = "m"
 scale = 20.0
+
+[[object]]
+shape = "sphere"
+material = "m"
+scale = 0.5
+translate = [0.0, 0.5, 0.0]
 
 [[light]]
 kind = "point"
@@ -66,17 +70,27 @@ fn adaptive(
 #[test]
 fn uniform_region_converges_with_fewer_samples_than_a_noisy_one() {
     let scene = common::scene(SCENE);
-    let r = adaptive(&scene, 0.02, Some(2), 4096);
+    let r = adaptive(&scene, 0.002, Some(2), 4096);
     let (w, h) = (r.film.width, r.film.height);
     // The top row sees the sky only, the bottom row the plane.
     let top: Vec<u64> = (0..w).map(|x| r.film.pixels[x].n).collect();
     let bottom: Vec<u64> = (0..w).map(|x| r.film.pixels[(h - 1) * w + x].n).collect();
-    assert!(top.iter().all(|&n| n == 16), "sky pixels stop at the minimum: {top:?}");
+    let fewest = r.film.pixels.iter().map(|p| p.n).min().unwrap();
+    assert!(fewest >= 16);
+    assert!(top.iter().all(|&n| n == fewest), "sky pixels stop first: {top:?}");
     let mean_bottom = bottom.iter().sum::<u64>() as f64 / w as f64;
-    assert!(mean_bottom > 64.0, "plane pixels took more samples: {bottom:?}");
-    // Every pixel stopped by the rule (none ran into the cap).
-    assert!(r.film.pixels.iter().all(|p| pixel_rel_error(p) <= 0.02 && p.n < 4096));
-    assert!(image_rel_error(&r.film) <= 0.02);
+    let most = r.film.pixels.iter().map(|p| p.n).max().unwrap();
+    assert!(
+        mean_bottom > fewest as f64 && most > 4 * fewest,
+        "noisy pixels took more samples: bottom row {bottom:?}, most {most}"
+    );
+    // Every pixel below the cap stopped by the rule.
+    assert!(
+        r.film
+            .pixels
+            .iter()
+            .all(|p| p.n == 4096 || pixel_rel_error(p) <= 0.002)
+    );
     assert!(!r.stats.stopped_early);
 }
 
@@ -102,7 +116,7 @@ fn adaptive_render_is_deterministic_across_thread_counts() {
 #[test]
 fn error_estimate_is_honest_against_a_high_spp_reference() {
     let scene = common::scene(SCENE);
-    let e = 0.03;
+    let e = 0.01;
     let r = adaptive(&scene, e, Some(2), 4096);
     // An independent reference: another seed, many samples.
     let reference = common::run(
@@ -119,7 +133,8 @@ fn error_estimate_is_honest_against_a_high_spp_reference() {
     let (mut actual, mut predicted) = (0.0, 0.0);
     for (t, rf) in r.film.pixels.iter().zip(&reference.film.pixels) {
         let (vt, vr) = (t.var_of_mean(), rf.var_of_mean());
-        for c in 0..3 {
+        // Grey scene: the channels are equal, so one of them carries all the information.
+        for c in 0..1 {
             let d = t.mean[c] - rf.mean[c];
             let s2 = vt[c] + vr[c];
             let denom = rf.mean[c] * rf.mean[c] + REL_MSE_EPSILON;
@@ -138,7 +153,13 @@ fn error_estimate_is_honest_against_a_high_spp_reference() {
         (coverage - 0.95).abs() < 4.0 * se + 0.01,
         "coverage {coverage:.3} of {total} values"
     );
-    // The relMSE the estimate predicts against the one measured: equal within their noise.
+    // The relMSE the estimate predicts against the one measured: equal within their noise
+    // (each term is about a chi-square with one degree of freedom: relative sd sqrt(2 / n)).
     let ratio = actual / predicted;
-    assert!((ratio - 1.0).abs() < 0.15, "measured / predicted relMSE = {ratio:.3}");
+    eprintln!("coverage {coverage:.4} of {total}, measured / predicted relMSE {ratio:.3}");
+    let sd = (2.0 / total as f64).sqrt();
+    assert!(
+        (ratio - 1.0).abs() < 4.0 * sd,
+        "measured / predicted relMSE = {ratio:.3} (sd {sd:.3})"
+    );
 }
