@@ -16,11 +16,13 @@ use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::{DVec3, Vec3};
-use verity::geometry::accel::{TracedRay, start_recording, stop_recording};
 use verity::geometry::BareObvhs;
+use verity::geometry::accel::{TracedRay, start_recording, stop_recording};
 use verity::light::{Light, LineLight, LineSampling};
 use verity::math::rng::SampleRng;
-use verity::medium::{FreeFlightMethod, Medium, NoiseParams, TransmittanceEstimator, equiangular, phase};
+use verity::medium::{
+    FreeFlightMethod, Medium, NoiseParams, TransmittanceEstimator, equiangular, phase,
+};
 use verity::render::{RenderOptions, render};
 use verity::scene::builtin;
 
@@ -50,7 +52,8 @@ fn recorded_rays() -> (verity::Scene, Vec<TracedRay>, Vec<TracedRay>) {
         &AtomicBool::new(false),
     );
     let rays = stop_recording();
-    let (occ, closest): (Vec<TracedRay>, Vec<TracedRay>) = rays.into_iter().partition(|r| r.occlusion);
+    let (occ, closest): (Vec<TracedRay>, Vec<TracedRay>) =
+        rays.into_iter().partition(|r| r.occlusion);
     (scene, closest, occ)
 }
 
@@ -98,8 +101,14 @@ fn bvh(c: &mut Criterion) {
 fn media() -> [(&'static str, Medium); 3] {
     let bounds = Some((DVec3::splat(-20.0), DVec3::splat(20.0)));
     [
-        ("uniform", Medium::new(0.2, 0.0, 0.0, DVec3::splat(0.9), 0.3, bounds, None)),
-        ("height", Medium::new(0.2, 0.4, 0.0, DVec3::splat(0.9), 0.3, bounds, None)),
+        (
+            "uniform",
+            Medium::new(0.2, 0.0, 0.0, DVec3::splat(0.9), 0.3, bounds, None),
+        ),
+        (
+            "height",
+            Medium::new(0.2, 0.4, 0.0, DVec3::splat(0.9), 0.3, bounds, None),
+        ),
         (
             "noise",
             Medium::new(
@@ -140,7 +149,10 @@ fn optical_depth(c: &mut Criterion) {
     g.throughput(Throughput::Elements(rays.len() as u64));
     for (name, m) in media() {
         let mut ests = vec![
-            ("ray_march_0.05", TransmittanceEstimator::RayMarch { step: 0.05 }),
+            (
+                "ray_march_0.05",
+                TransmittanceEstimator::RayMarch { step: 0.05 },
+            ),
             ("ratio_tracking", TransmittanceEstimator::RatioTracking),
             ("delta_tracking", TransmittanceEstimator::DeltaTracking),
         ];

@@ -113,11 +113,13 @@ impl Plan {
                     MediumSamplingChoice::FreeFlight => DistanceSampling::FreeFlight,
                     MediumSamplingChoice::Equiangular => DistanceSampling::Equiangular,
                     MediumSamplingChoice::Mis => DistanceSampling::Mis,
-                    // Measured by `verity bench` (README, Performance): with lights, MIS of
-                    // equiangular and free flight reaches a given error soonest on every fog
-                    // scene of the suite; without lights only free flight can gather anything.
+                    // Measured by `verity bench` (docs/PERFORMANCE.md): with lights,
+                    // equiangular sampling reached the suite's errors soonest on every fog
+                    // scene (1.08x to 1.3x sooner than MIS with free flight, whose extra
+                    // free-flight light samples cost more than they remove in these media);
+                    // without lights only free flight can gather anything.
                     MediumSamplingChoice::Auto if lights.is_empty() => DistanceSampling::FreeFlight,
-                    MediumSamplingChoice::Auto => DistanceSampling::Mis,
+                    MediumSamplingChoice::Auto => DistanceSampling::Equiangular,
                 };
                 let scatters = m.albedo().max_element() > 0.0;
                 if !scatters {

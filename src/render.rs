@@ -80,11 +80,7 @@ pub fn pixel_rel_error(p: &PixelStats) -> f64 {
 /// The estimated relative standard error of the whole image: sqrt of the mean over pixels
 /// of [`pixel_rel_error`]^2 (an estimate of sqrt(relMSE) against the converged image).
 pub fn image_rel_error(film: &Film) -> f64 {
-    let sum: f64 = film
-        .pixels
-        .iter()
-        .map(|p| pixel_rel_error(p).powi(2))
-        .sum();
+    let sum: f64 = film.pixels.iter().map(|p| pixel_rel_error(p).powi(2)).sum();
     (sum / film.pixels.len().max(1) as f64).sqrt()
 }
 

@@ -77,7 +77,10 @@ fn uniform_region_converges_with_fewer_samples_than_a_noisy_one() {
     let bottom: Vec<u64> = (0..w).map(|x| r.film.pixels[(h - 1) * w + x].n).collect();
     let fewest = r.film.pixels.iter().map(|p| p.n).min().unwrap();
     assert!(fewest >= 16);
-    assert!(top.iter().all(|&n| n == fewest), "sky pixels stop first: {top:?}");
+    assert!(
+        top.iter().all(|&n| n == fewest),
+        "sky pixels stop first: {top:?}"
+    );
     let mean_bottom = bottom.iter().sum::<u64>() as f64 / w as f64;
     let most = r.film.pixels.iter().map(|p| p.n).max().unwrap();
     assert!(

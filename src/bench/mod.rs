@@ -196,7 +196,10 @@ pub fn default_configs(desc: &SceneDesc) -> Vec<BenchConfig> {
         if !closed {
             c.push(BenchConfig::new(
                 "mis+delta_tracking",
-                &[("medium_sampling", "mis"), ("transmittance", "delta_tracking")],
+                &[
+                    ("medium_sampling", "mis"),
+                    ("transmittance", "delta_tracking"),
+                ],
             ));
         }
     }
@@ -576,7 +579,9 @@ pub fn markdown(runs: &[SceneRun]) -> String {
                     p.spp, p.seconds, p.rmse_corrected
                 )
             });
-            let mrays = last.map_or("-".into(), |p| format!("{:.2}", p.rays as f64 / p.seconds / 1e6));
+            let mrays = last.map_or("-".into(), |p| {
+                format!("{:.2}", p.rays as f64 / p.seconds / 1e6)
+            });
             let time = match row.seconds_to_target {
                 Some(t) => format!("{t:.3}{}", if row.extrapolated { " (extrap.)" } else { "" }),
                 None => "not reached".into(),
@@ -600,9 +605,8 @@ pub fn markdown(runs: &[SceneRun]) -> String {
 
 /// One CSV row per (scene, configuration, level).
 pub fn csv(runs: &[SceneRun]) -> String {
-    let mut s = String::from(
-        "scene,config,keys,spp,seconds,samples,rays,rmse,rel_mse,rmse_corrected\n",
-    );
+    let mut s =
+        String::from("scene,config,keys,spp,seconds,samples,rays,rmse,rel_mse,rmse_corrected\n");
     for r in runs {
         for run in &r.runs {
             for p in &run.points {
@@ -757,10 +761,12 @@ pub fn suite() -> Result<Vec<PathBuf>> {
         PathBuf::from("scenes/bench"),
         Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bench"),
     ];
-    let dir = candidates
-        .iter()
-        .find(|d| d.is_dir())
-        .ok_or_else(|| anyhow!("no scenes/bench folder here or in {}", env!("CARGO_MANIFEST_DIR")))?;
+    let dir = candidates.iter().find(|d| d.is_dir()).ok_or_else(|| {
+        anyhow!(
+            "no scenes/bench folder here or in {}",
+            env!("CARGO_MANIFEST_DIR")
+        )
+    })?;
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))
@@ -778,8 +784,8 @@ mod tests {
 
     #[test]
     fn configs_parse_and_refuse_bad_keys() {
-        let c = BenchConfig::parse("eq:medium_sampling=equiangular,transmittance=analytic")
-            .unwrap();
+        let c =
+            BenchConfig::parse("eq:medium_sampling=equiangular,transmittance=analytic").unwrap();
         assert_eq!(c.name, "eq");
         let mut r = RenderDesc::default();
         c.apply(&mut r).unwrap();

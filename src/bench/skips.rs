@@ -8,7 +8,8 @@
 //! | AOVs only when written | `surfaces` with AOVs / without | time ratio |
 //! | no BVH work without surfaces | `point_uniform_fog` without its plane / plus one small cube behind the camera | closest rays 0, time ratio |
 //!
-//! Each pair is rendered `repeats` times, alternating, and the medians are compared.
+//! Each pair is rendered `repeats` times (after a warm-up), alternating which goes first,
+//! and the medians are compared.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
@@ -155,8 +156,16 @@ fn pair(
     let mut films = (Film::new(0, 0), Film::new(0, 0));
     // One warm-up of each, then alternate.
     for i in 0..=repeats {
-        let a = timed(&with.scene, &with.settings, spp, threads, with.aovs);
-        let b = timed(&without.scene, &without.settings, spp, threads, without.aovs);
+        // Alternate which goes first, so that an order effect cancels in the medians.
+        let run_a = || timed(&with.scene, &with.settings, spp, threads, with.aovs);
+        let run_b = || timed(&without.scene, &without.settings, spp, threads, without.aovs);
+        let (a, b) = if i % 2 == 0 {
+            let a = run_a();
+            (a, run_b())
+        } else {
+            let b = run_b();
+            (run_a(), b)
+        };
         if i > 0 {
             tw.push(a.0);
             to.push(b.0);
@@ -188,7 +197,11 @@ fn pair(
 }
 
 fn mean_image(f: &Film) -> f64 {
-    f.pixels.iter().map(|p| p.mean.iter().sum::<f64>()).sum::<f64>() / (3 * f.pixels.len()) as f64
+    f.pixels
+        .iter()
+        .map(|p| p.mean.iter().sum::<f64>())
+        .sum::<f64>()
+        / (3 * f.pixels.len()) as f64
 }
 
 /// Standard error of [`mean_image`] from the pixels' variances.
@@ -203,7 +216,12 @@ fn mean_image_se(f: &Film) -> f64 {
 }
 
 /// Runs every pair (see the module table).
-pub fn measure(spp: u64, threads: Option<usize>, repeats: usize, verbose: bool) -> Result<Vec<SkipRow>> {
+pub fn measure(
+    spp: u64,
+    threads: Option<usize>,
+    repeats: usize,
+    verbose: bool,
+) -> Result<Vec<SkipRow>> {
     let mut rows = Vec::new();
     let surfaces = desc(SURFACES, "surfaces.toml")?;
 
@@ -260,7 +278,10 @@ pub fn measure(spp: u64, threads: Option<usize>, repeats: usize, verbose: bool) 
     });
     let (mut row, _, _) = pair(
         "lights culled before shadow rays",
-        Variant::new("plane, black sphere, point light + spot aimed up + point under the plane", &culled)?,
+        Variant::new(
+            "plane, black sphere, point light + spot aimed up + point under the plane",
+            &culled,
+        )?,
         Variant::new("plane, black sphere, point light", &base)?,
         spp,
         threads,
@@ -318,13 +339,21 @@ pub fn measure(spp: u64, threads: Option<usize>, repeats: usize, verbose: bool) 
             },
             &AtomicBool::new(false),
         );
-        (t0.elapsed().as_secs_f64(), (r.stats.closest_rays, r.stats.shadow_rays))
+        (
+            t0.elapsed().as_secs_f64(),
+            (r.stats.closest_rays, r.stats.shadow_rays),
+        )
     };
     let (mut a, mut b) = (Vec::new(), Vec::new());
     let mut rays = ((0, 0), (0, 0));
     for i in 0..=repeats {
-        let x = run(&with_aovs, true);
-        let y = run(&no_aovs, false);
+        let (x, y) = if i % 2 == 0 {
+            let x = run(&with_aovs, true);
+            (x, run(&no_aovs, false))
+        } else {
+            let y = run(&no_aovs, false);
+            (run(&with_aovs, true), y)
+        };
         if i > 0 {
             a.push(x.0);
             b.push(y.0);
