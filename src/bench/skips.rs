@@ -158,7 +158,15 @@ fn pair(
     for i in 0..=repeats {
         // Alternate which goes first, so that an order effect cancels in the medians.
         let run_a = || timed(&with.scene, &with.settings, spp, threads, with.aovs);
-        let run_b = || timed(&without.scene, &without.settings, spp, threads, without.aovs);
+        let run_b = || {
+            timed(
+                &without.scene,
+                &without.settings,
+                spp,
+                threads,
+                without.aovs,
+            )
+        };
         let (a, b) = if i % 2 == 0 {
             let a = run_a();
             (a, run_b())
