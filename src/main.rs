@@ -151,6 +151,20 @@ struct RenderArgs {
     /// Random seed (overrides [render] seed).
     #[arg(long, value_name = "S")]
     seed: Option<u64>,
+    /// Transmittance estimator (overrides [render] transmittance): auto, analytic,
+    /// ray_march, ratio_tracking, delta_tracking.
+    #[arg(long, value_name = "NAME")]
+    transmittance: Option<String>,
+    /// Ray-marching step in metres (overrides [render] march_step).
+    #[arg(long, value_name = "METRES")]
+    march_step: Option<f64>,
+    /// Where to scatter in a medium (overrides [render] medium_sampling): auto,
+    /// free_flight, equiangular, mis.
+    #[arg(long, value_name = "NAME")]
+    medium_sampling: Option<String>,
+    /// Points on a line light (overrides [render] line_sampling): auto, uniform, solid_angle.
+    #[arg(long, value_name = "NAME")]
+    line_sampling: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -215,6 +229,32 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
     })
 }
 
+/// The estimator flags, which override the [render] keys of the same names.
+fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
+    use verity::scene::desc::{
+        LINE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES, TRANSMITTANCE_CHOICES, pick,
+    };
+    if let Some(t) = &a.transmittance {
+        desc.render.transmittance =
+            pick("--transmittance", t, TRANSMITTANCE_CHOICES).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(m) = &a.medium_sampling {
+        desc.render.medium_sampling =
+            pick("--medium-sampling", m, MEDIUM_SAMPLING_CHOICES).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(l) = &a.line_sampling {
+        desc.render.line_sampling =
+            pick("--line-sampling", l, LINE_SAMPLING_CHOICES).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(step) = a.march_step {
+        if !(step > 0.0 && step.is_finite()) {
+            bail!("--march-step must be a positive number of metres, not {step}");
+        }
+        desc.render.march_step = step;
+    }
+    Ok(())
+}
+
 fn positive(name: &str, v: Option<u32>, max: u32) -> Result<Option<u32>> {
     match v {
         Some(0) => bail!("--{name} must be at least 1"),
@@ -241,6 +281,7 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
     if let Some(s) = a.seed {
         desc.render.seed = s;
     }
+    apply_estimator_flags(&mut desc, a)?;
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
@@ -364,6 +405,7 @@ fn cmd_replay(a: &RenderArgs) -> Result<()> {
     if let Some(s) = a.seed {
         desc.render.seed = s;
     }
+    apply_estimator_flags(&mut desc, a)?;
     let scene = Scene::build(&desc)?;
     let (Some((x, y)), Some(n)) = (a.pixel, a.sample) else {
         bail!("--pixel X,Y and --sample N go together");

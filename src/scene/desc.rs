@@ -47,6 +47,43 @@ pub enum LineSamplingChoice {
     SolidAngle,
 }
 
+/// The words of `transmittance` and what they mean.
+pub const TRANSMITTANCE_CHOICES: &[(&str, TransmittanceChoice)] = &[
+    ("auto", TransmittanceChoice::Auto),
+    ("analytic", TransmittanceChoice::Analytic),
+    ("ray_march", TransmittanceChoice::RayMarch),
+    ("ratio_tracking", TransmittanceChoice::RatioTracking),
+    ("delta_tracking", TransmittanceChoice::DeltaTracking),
+];
+
+/// The words of `medium_sampling` and what they mean.
+pub const MEDIUM_SAMPLING_CHOICES: &[(&str, MediumSamplingChoice)] = &[
+    ("auto", MediumSamplingChoice::Auto),
+    ("free_flight", MediumSamplingChoice::FreeFlight),
+    ("equiangular", MediumSamplingChoice::Equiangular),
+    ("mis", MediumSamplingChoice::Mis),
+];
+
+/// The words of `line_sampling` and what they mean.
+pub const LINE_SAMPLING_CHOICES: &[(&str, LineSamplingChoice)] = &[
+    ("auto", LineSamplingChoice::Auto),
+    ("uniform", LineSamplingChoice::Uniform),
+    ("solid_angle", LineSamplingChoice::SolidAngle),
+];
+
+/// One of `options` by name, for command-line flags that override [render] keys; the error
+/// lists the words that would be right.
+pub fn pick<T: Copy>(flag: &str, value: &str, options: &[(&str, T)]) -> Result<T, String> {
+    options
+        .iter()
+        .find(|(n, _)| *n == value)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| {
+            let names: Vec<String> = options.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+            format!("{flag} `{value}` is not one of {}", names.join(", "))
+        })
+}
+
 /// `[render]`.
 #[derive(Clone, Debug)]
 pub struct RenderDesc {
@@ -520,37 +557,14 @@ fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             ],
         )?,
         seed: t.integer_in("seed", 0, 0, i64::MAX as u64)?,
-        transmittance: t.choice(
-            "transmittance",
-            d.transmittance,
-            &[
-                ("auto", TransmittanceChoice::Auto),
-                ("analytic", TransmittanceChoice::Analytic),
-                ("ray_march", TransmittanceChoice::RayMarch),
-                ("ratio_tracking", TransmittanceChoice::RatioTracking),
-                ("delta_tracking", TransmittanceChoice::DeltaTracking),
-            ],
-        )?,
+        transmittance: t.choice("transmittance", d.transmittance, TRANSMITTANCE_CHOICES)?,
         march_step: t.number_in("march_step", d.march_step, |x| x > 0.0, "a step > 0 metres")?,
         medium_sampling: t.choice(
             "medium_sampling",
             d.medium_sampling,
-            &[
-                ("auto", MediumSamplingChoice::Auto),
-                ("free_flight", MediumSamplingChoice::FreeFlight),
-                ("equiangular", MediumSamplingChoice::Equiangular),
-                ("mis", MediumSamplingChoice::Mis),
-            ],
+            MEDIUM_SAMPLING_CHOICES,
         )?,
-        line_sampling: t.choice(
-            "line_sampling",
-            d.line_sampling,
-            &[
-                ("auto", LineSamplingChoice::Auto),
-                ("uniform", LineSamplingChoice::Uniform),
-                ("solid_angle", LineSamplingChoice::SolidAngle),
-            ],
-        )?,
+        line_sampling: t.choice("line_sampling", d.line_sampling, LINE_SAMPLING_CHOICES)?,
     };
     t.finish(RENDER_KEYS)?;
     Ok(r)
