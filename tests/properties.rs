@@ -16,10 +16,12 @@ use verity::{Scene, SceneDesc};
 
 /// Few cases each (the whole file well under a minute in release), failures not written
 /// into the source tree.
+/// A fixed seed: the same cases on every run, so the suite neither flakes nor passes by luck.
 fn config(cases: u32) -> Config {
     Config {
         cases,
         failure_persistence: Some(Box::new(FileFailurePersistence::Off)),
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_7e57),
         ..Config::default()
     }
 }
@@ -222,14 +224,18 @@ proptest! {
         let (with_dark, _) = bits(&build(&spec.toml(1.0, &dark)), 2);
         prop_assert_eq!(&one, &with_dark);
 
-        // Intensities and environment times a power of two: the image times it exactly;
-        // times any k: to f32 rounding.
+        // Intensities and environment times a power of two: the image times it exactly,
+        // except where the f32 arithmetic of a sample reached its subnormal range (below
+        // 1.2e-38; 1e-30 leaves room for the products on the way), where a power of two no
+        // longer scales exactly; times any k: to f32 rounding.
         let k = 2f64.powi(log2_k);
         let (scaled, _) = bits(&build(&spec.toml(k, "")), 2);
         for (a, b) in one.iter().zip(&scaled) {
             for c in 0..3 {
                 let (a, b) = (f64::from_bits(a[c]), f64::from_bits(b[c]));
-                prop_assert_eq!(a * k, b, "k = {}", k);
+                if (a * k).abs().max(b.abs()) >= 1e-30 {
+                    prop_assert_eq!(a * k, b, "k = {}", k);
+                }
             }
         }
         let r = run(&build(&spec.toml(k_any, "")), Some(2));
