@@ -255,6 +255,25 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// `--spp`, `--width` and `--height`, which override the [render] keys of the same names.
+fn apply_size_flags(
+    desc: &mut SceneDesc,
+    spp: Option<u32>,
+    width: Option<u32>,
+    height: Option<u32>,
+) -> Result<()> {
+    if let Some(s) = positive("spp", spp, 1 << 24)? {
+        desc.render.spp = s;
+    }
+    if let Some(w) = positive("width", width, 16384)? {
+        desc.render.width = w;
+    }
+    if let Some(h) = positive("height", height, 16384)? {
+        desc.render.height = h;
+    }
+    Ok(())
+}
+
 fn positive(name: &str, v: Option<u32>, max: u32) -> Result<Option<u32>> {
     match v {
         Some(0) => bail!("--{name} must be at least 1"),
@@ -393,15 +412,7 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
 /// `render --pixel X,Y --sample N`: the sample's radiance (and path), no files.
 fn cmd_replay(a: &RenderArgs) -> Result<()> {
     let mut desc = load_desc(a.scene.as_deref())?;
-    if let Some(s) = positive("spp", a.spp, 1 << 24)? {
-        desc.render.spp = s;
-    }
-    if let Some(w) = positive("width", a.width, 16384)? {
-        desc.render.width = w;
-    }
-    if let Some(h) = positive("height", a.height, 16384)? {
-        desc.render.height = h;
-    }
+    apply_size_flags(&mut desc, a.spp, a.width, a.height)?;
     if let Some(s) = a.seed {
         desc.render.seed = s;
     }
@@ -602,15 +613,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
 
 fn cmd_validate(a: &ValidateArgs) -> Result<()> {
     let mut desc = load_desc(a.scene.as_deref())?;
-    if let Some(s) = positive("spp", a.spp, 1 << 24)? {
-        desc.render.spp = s;
-    }
-    if let Some(w) = positive("width", a.width, 16384)? {
-        desc.render.width = w;
-    }
-    if let Some(h) = positive("height", a.height, 16384)? {
-        desc.render.height = h;
-    }
+    apply_size_flags(&mut desc, a.spp, a.width, a.height)?;
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
