@@ -86,35 +86,4 @@ impl Camera {
         };
         Ray::new(eye.as_vec3(), d.as_vec3())
     }
-
-    /// Where world point q lands on the film, in pixels (inverse of [`Camera::ray`]), or None
-    /// behind the eye.
-    pub fn project(&self, q: DVec3, width: u32, height: u32) -> Option<(f64, f64)> {
-        let (ndc_x, ndc_y) = match self {
-            Camera::LookAt { eye, f, r, u } => {
-                let v = q - *eye;
-                let z = v.dot(*f);
-                if z <= 0.0 {
-                    return None;
-                }
-                (
-                    v.dot(*r) / (z * r.length_squared()),
-                    v.dot(*u) / (z * u.length_squared()),
-                )
-            }
-            Camera::Matrices {
-                world_from_clip, ..
-            } => {
-                let clip = world_from_clip.inverse() * q.extend(1.0);
-                if clip.w <= 0.0 {
-                    return None;
-                }
-                (clip.x / clip.w, clip.y / clip.w)
-            }
-        };
-        Some((
-            (ndc_x + 1.0) * 0.5 * f64::from(width),
-            (1.0 - ndc_y) * 0.5 * f64::from(height),
-        ))
-    }
 }

@@ -24,7 +24,7 @@ use crate::geometry::Ray;
 use crate::light::{Light, LineSampling};
 use crate::math::frame::Frame;
 use crate::math::rng::SampleRng;
-use crate::math::sampling::{cosine_hemisphere, cosine_hemisphere_pdf, inverse_square_pdf};
+use crate::math::sampling::{cosine_hemisphere, cosine_hemisphere_pdf};
 use crate::medium::{FreeFlight, Medium, equiangular, phase};
 use crate::plan::{DistanceSampling, MediumPlan, Plan};
 use crate::scene::Scene;
@@ -78,18 +78,9 @@ fn eq_pdf(ray_o: DVec3, ray_d: DVec3, e: &Option<EqSetup>, t: f64) -> f64 {
 /// surfaces) picks the point at distance s along it, from p.
 #[inline]
 fn line_point_pdf(light: &Light, p: DVec3, s: f64, how: LineSampling) -> f64 {
-    let Light::Line(l) = light else { return 1.0 };
-    let a = l.a.as_dvec3();
-    let ab = l.b.as_dvec3() - a;
-    let len = ab.length();
-    match how {
-        LineSampling::Uniform => 1.0 / len,
-        LineSampling::SolidAngle => {
-            let t = ab / len;
-            let ap = p - a;
-            let delta = ap.dot(t);
-            inverse_square_pdf((ap - t * delta).length(), delta, 0.0, len, s)
-        }
+    match light {
+        Light::Line(l) => l.pdf_s(p, s, how),
+        _ => 1.0,
     }
 }
 

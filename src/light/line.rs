@@ -21,7 +21,7 @@
 use glam::{DVec3, Vec3};
 
 use super::LightSample;
-use crate::math::sampling::inverse_square;
+use crate::math::sampling::{inverse_square, inverse_square_pdf};
 
 /// How a point on the segment is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,21 +45,36 @@ impl LineLight {
         (self.b - self.a).length()
     }
 
-    /// The distance along the segment (from a) and its pdf per metre.
+    /// The length, and the perpendicular distance h from p to the segment's line and the
+    /// distance delta of its foot from a: the inverse-square sampler's parameters.
     #[inline]
-    pub fn sample_s(&self, p: Vec3, u: f32, how: LineSampling) -> (f64, f64) {
+    fn seen_from(&self, p: DVec3) -> (f64, f64, f64) {
         let a = self.a.as_dvec3();
         let ab = self.b.as_dvec3() - a;
         let len = ab.length();
+        let t = ab / len;
+        let ap = p - a;
+        let delta = ap.dot(t);
+        (len, (ap - t * delta).length(), delta)
+    }
+
+    /// The distance along the segment (from a) and its pdf per metre.
+    #[inline]
+    pub fn sample_s(&self, p: Vec3, u: f32, how: LineSampling) -> (f64, f64) {
+        let (len, h, delta) = self.seen_from(p.as_dvec3());
         match how {
             LineSampling::Uniform => (f64::from(u) * len, 1.0 / len),
-            LineSampling::SolidAngle => {
-                let t = ab / len;
-                let ap = p.as_dvec3() - a;
-                let delta = ap.dot(t);
-                let h = (ap - t * delta).length();
-                inverse_square(h, delta, 0.0, len, f64::from(u))
-            }
+            LineSampling::SolidAngle => inverse_square(h, delta, 0.0, len, f64::from(u)),
+        }
+    }
+
+    /// The pdf per metre with which [`LineLight::sample_s`] picks distance s from p.
+    #[inline]
+    pub fn pdf_s(&self, p: DVec3, s: f64, how: LineSampling) -> f64 {
+        let (len, h, delta) = self.seen_from(p);
+        match how {
+            LineSampling::Uniform => 1.0 / len,
+            LineSampling::SolidAngle => inverse_square_pdf(h, delta, 0.0, len, s),
         }
     }
 

@@ -57,8 +57,7 @@ impl Light {
         }
     }
 
-    /// The point that distance sampling in a medium aims at (the light's position; for a
-    /// line light, a point chosen on the segment with `u`).
+    /// The light's `kind` as the scene file names it.
     pub fn kind_name(&self) -> &'static str {
         match self {
             Light::Point(_) => "point",
