@@ -161,7 +161,7 @@ impl Mistake {
             Mistake::LightVectorReversed | Mistake::NoInverseSquare => "the lit surfaces",
             Mistake::SpotLinear | Mistake::SpotConeWrongVector => "the spot cone",
             Mistake::LineUnclamped | Mistake::LineMidpoint => {
-                "near the line light, beyond its ends"
+                "the surfaces and fog near the line light, beyond its ends"
             }
             Mistake::NormalsNotRenormalised => "curved meshes between their vertices",
             Mistake::NoAmbient => "the surfaces in shadow or facing away from the lights",
