@@ -172,6 +172,10 @@ struct RenderArgs {
     /// auto, bsdf, mixture.
     #[arg(long, value_name = "NAME")]
     direction_sampling: Option<String>,
+    /// Whether continuations are also aimed at the surfaces that point and spot lights
+    /// light directly (overrides [render] lit_surface_sampling): auto, off, on.
+    #[arg(long, value_name = "NAME")]
+    lit_surface_sampling: Option<String>,
     /// How a segment through a scattering medium chooses between its collision and what
     /// lies beyond it (overrides [render] medium_split): auto, camera, none.
     #[arg(long, value_name = "NAME")]
@@ -247,8 +251,8 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 /// The estimator flags, which override the [render] keys of the same names.
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
-        DIRECTION_SAMPLING_CHOICES, LINE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-        MEDIUM_SPLIT_CHOICES, TRANSMITTANCE_CHOICES, pick,
+        DIRECTION_SAMPLING_CHOICES, LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
+        MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, TRANSMITTANCE_CHOICES, pick,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -265,6 +269,11 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     if let Some(d) = &a.direction_sampling {
         desc.render.direction_sampling =
             pick("--direction-sampling", d, DIRECTION_SAMPLING_CHOICES)
+                .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(l) = &a.lit_surface_sampling {
+        desc.render.lit_surface_sampling =
+            pick("--lit-surface-sampling", l, LIT_SURFACE_SAMPLING_CHOICES)
                 .map_err(anyhow::Error::msg)?;
     }
     if let Some(m) = &a.medium_split {

@@ -4,12 +4,13 @@
 
 use std::fmt;
 
+use crate::integrator::footprint::Footprint;
 use crate::light::LineSampling;
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, LineSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
-    TransmittanceChoice,
+    DirectionSamplingChoice, LineSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice,
+    MediumSplitChoice, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -58,12 +59,15 @@ pub struct MediumPlan {
 
 /// How paths continue at scattering events when the mixture is on: the BSDF or phase
 /// function with probability `bsdf_fraction`, else a direction aimed at one of `lights`
-/// (integrator::direction).
-#[derive(Clone, Debug, PartialEq)]
+/// (integrator::direction) or at the surfaces one of `footprints` lights directly
+/// (integrator::footprint); where a vertex has both, each gets half of the rest.
+#[derive(Clone, Debug)]
 pub struct DirectionPlan {
     pub bsdf_fraction: f64,
     /// The lights aimed at, by index: those inside or near a scattering medium.
     pub lights: Vec<usize>,
+    /// The lights whose directly lit surfaces are aimed at, with their shares.
+    pub footprints: Vec<Footprint>,
 }
 
 /// The per-scene decisions.
@@ -267,15 +271,72 @@ fn lit_region(scene: &Scene) -> Option<(glam::DVec3, glam::DVec3)> {
 /// the direction mixture to aim at it.
 pub const MIXTURE_MIN_DEPTH: f64 = 0.4;
 
-/// Where the direction mixture pays: a light inside or near a scattering medium (the
-/// medium's bounds grown by a tenth of their diagonal; an unbounded medium holds every
-/// light), and paths long enough to gather light after a continuation (max_depth >= 2).
+/// The direction mixture: the lights aimed at ([`aimed_lights`]) and the footprints
+/// ([`footprint_lights`]); None when there are neither.
 fn direction_plan(
     scene: &Scene,
     lights: &[usize],
     medium: Option<&MediumPlan>,
     notes: &mut Vec<String>,
 ) -> Option<DirectionPlan> {
+    let aimed = aimed_lights(scene, lights, medium, notes).unwrap_or_default();
+    let mut footprints = footprint_lights(scene, lights, &aimed, notes);
+    if aimed.is_empty() && footprints.is_empty() {
+        return None;
+    }
+    Footprint::shares(&mut footprints, &scene.lights);
+    Some(DirectionPlan {
+        bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
+        lights: aimed,
+        footprints,
+    })
+}
+
+/// The footprints of the mixture, where a path can continue from a vertex to a lit surface
+/// and gather there (surfaces, max_depth >= 2): with `lit_surface_sampling = "on"` every
+/// point and spot light; with "auto" those of them the mixture aims at (`aimed`: lights in
+/// fog thick enough, where the footprints were measured to pay, docs/PERFORMANCE.md);
+/// none with "off" or `direction_sampling = "bsdf"`.
+fn footprint_lights(
+    scene: &Scene,
+    lights: &[usize],
+    aimed: &[usize],
+    notes: &mut Vec<String>,
+) -> Vec<Footprint> {
+    let choice = scene.render.lit_surface_sampling;
+    if choice == LitSurfaceSamplingChoice::Off
+        || scene.render.direction_sampling == DirectionSamplingChoice::Bsdf
+    {
+        return Vec::new();
+    }
+    if scene.accel.is_empty() || scene.render.max_depth < 2 {
+        if choice == LitSurfaceSamplingChoice::On {
+            notes.push(
+                "lit_surface_sampling = \"on\" without surfaces or with max_depth 1: no lit surface to aim at".into(),
+            );
+        }
+        return Vec::new();
+    }
+    let candidates = if choice == LitSurfaceSamplingChoice::On {
+        lights
+    } else {
+        aimed
+    };
+    candidates
+        .iter()
+        .filter_map(|&i| Footprint::of(i, &scene.lights[i]))
+        .collect()
+}
+
+/// Where aiming at the lights pays: a light inside or near a scattering medium (the
+/// medium's bounds grown by a tenth of their diagonal; an unbounded medium holds every
+/// light), and paths long enough to gather light after a continuation (max_depth >= 2).
+fn aimed_lights(
+    scene: &Scene,
+    lights: &[usize],
+    medium: Option<&MediumPlan>,
+    notes: &mut Vec<String>,
+) -> Option<Vec<usize>> {
     let choice = scene.render.direction_sampling;
     if choice == DirectionSamplingChoice::Bsdf {
         return None;
@@ -298,10 +359,7 @@ fn direction_plan(
             );
             return None;
         }
-        return Some(DirectionPlan {
-            bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
-            lights: aimable,
-        });
+        return Some(aimable);
     }
     // auto
     let scattering = medium.is_some_and(|m| m.scatters);
@@ -352,11 +410,7 @@ fn direction_plan(
     if thick.is_empty() {
         return None;
     }
-    let near = thick;
-    Some(DirectionPlan {
-        bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
-        lights: near,
-    })
+    Some(thick)
 }
 
 impl fmt::Display for Plan {
@@ -396,8 +450,10 @@ impl fmt::Display for Plan {
         match &self.direction {
             Some(d) => writeln!(
                 f,
-                "  directions: mixture, BSDF/phase {} and aimed at lights {:?} (one-sample balance heuristic)",
-                d.bsdf_fraction, d.lights
+                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}, at the surfaces lit by lights {:?} (one-sample balance heuristic)",
+                d.bsdf_fraction,
+                d.lights,
+                d.footprints.iter().map(|f| f.light).collect::<Vec<_>>()
             )?,
             None => writeln!(f, "  directions: BSDF/phase sampling alone")?,
         }

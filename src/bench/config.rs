@@ -6,8 +6,8 @@ use serde::Serialize;
 
 use crate::SceneDesc;
 use crate::scene::desc::{
-    DirectionSamplingChoice, LineSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
-    RenderDesc, TransmittanceChoice,
+    DIRECTION_SAMPLING_CHOICES, LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
+    MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc, TRANSMITTANCE_CHOICES,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -71,64 +71,16 @@ impl BenchConfig {
         }
         for (k, v) in &self.keys {
             match k.as_str() {
-                "transmittance" => {
-                    r.transmittance = pick(
-                        k,
-                        v,
-                        &[
-                            ("auto", TransmittanceChoice::Auto),
-                            ("analytic", TransmittanceChoice::Analytic),
-                            ("ray_march", TransmittanceChoice::RayMarch),
-                            ("ratio_tracking", TransmittanceChoice::RatioTracking),
-                            ("delta_tracking", TransmittanceChoice::DeltaTracking),
-                        ],
-                    )?
-                }
-                "medium_sampling" => {
-                    r.medium_sampling = pick(
-                        k,
-                        v,
-                        &[
-                            ("auto", MediumSamplingChoice::Auto),
-                            ("free_flight", MediumSamplingChoice::FreeFlight),
-                            ("equiangular", MediumSamplingChoice::Equiangular),
-                            ("mis", MediumSamplingChoice::Mis),
-                        ],
-                    )?
-                }
-                "line_sampling" => {
-                    r.line_sampling = pick(
-                        k,
-                        v,
-                        &[
-                            ("auto", LineSamplingChoice::Auto),
-                            ("uniform", LineSamplingChoice::Uniform),
-                            ("solid_angle", LineSamplingChoice::SolidAngle),
-                        ],
-                    )?
-                }
+                "transmittance" => r.transmittance = pick(k, v, TRANSMITTANCE_CHOICES)?,
+                "medium_sampling" => r.medium_sampling = pick(k, v, MEDIUM_SAMPLING_CHOICES)?,
+                "line_sampling" => r.line_sampling = pick(k, v, LINE_SAMPLING_CHOICES)?,
                 "direction_sampling" => {
-                    r.direction_sampling = pick(
-                        k,
-                        v,
-                        &[
-                            ("auto", DirectionSamplingChoice::Auto),
-                            ("bsdf", DirectionSamplingChoice::Bsdf),
-                            ("mixture", DirectionSamplingChoice::Mixture),
-                        ],
-                    )?
+                    r.direction_sampling = pick(k, v, DIRECTION_SAMPLING_CHOICES)?
                 }
-                "medium_split" => {
-                    r.medium_split = pick(
-                        k,
-                        v,
-                        &[
-                            ("auto", MediumSplitChoice::Auto),
-                            ("camera", MediumSplitChoice::Camera),
-                            ("none", MediumSplitChoice::None),
-                        ],
-                    )?
+                "lit_surface_sampling" => {
+                    r.lit_surface_sampling = pick(k, v, LIT_SURFACE_SAMPLING_CHOICES)?
                 }
+                "medium_split" => r.medium_split = pick(k, v, MEDIUM_SPLIT_CHOICES)?,
                 "march_step" => {
                     let step: f64 = v
                         .parse()
@@ -139,7 +91,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, medium_split or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, medium_split or march_step"
                 ),
             }
         }
@@ -204,6 +156,7 @@ pub fn default_configs(desc: &SceneDesc) -> Vec<BenchConfig> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::desc::{MediumSamplingChoice, TransmittanceChoice};
 
     #[test]
     fn configs_parse_and_refuse_bad_keys() {

@@ -15,6 +15,7 @@
 //! | `medium_sampling` | `auto`, `free_flight`, `equiangular`, `mis` |
 //! | `line_sampling` | `auto`, `uniform`, `solid_angle` |
 //! | `direction_sampling` | `auto`, `bsdf`, `mixture` |
+//! | `lit_surface_sampling` | `auto`, `off`, `on` |
 //! | `medium_split` | `auto`, `camera`, `none` |
 //! | `march_step` | metres, > 0 |
 //!

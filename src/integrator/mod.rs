@@ -2,6 +2,7 @@
 //! (scene, plan, pixel, sample index).
 
 pub mod direction;
+pub mod footprint;
 pub mod path;
 pub mod raster;
 pub mod surface;

@@ -18,7 +18,11 @@
 //!   uniform environment, the latter with MIS against the continuation).
 //! - `continue_from_medium`, `continue_from_surface`: the continuation direction, from the
 //!   phase function or BRDF, or from their mixture with densities aimed at the lights
-//!   (`direction_sampling`, integrator::direction), weighted by f / p_mix.
+//!   (`direction_sampling`, integrator::direction) and aimed at the surfaces the lights
+//!   light (`lit_surface_sampling`, integrator::footprint), weighted by f / p_mix. A
+//!   footprint's density needs the direction's first hit: with footprints in the mixture
+//!   the weight waits in `deferred` until the next segment's closest hit is found
+//!   (`resolve_deferred`).
 //! - `escape`: a ray that leaves sees the environment (through the medium: free flight
 //!   or the split did the attenuation).
 //! - Emitting surfaces: at a surface the emitting triangles are sampled too (one point,
@@ -34,6 +38,7 @@ use glam::{DVec3, Vec3};
 
 use super::SurfacePoint;
 use super::direction::Aims;
+use super::footprint;
 use crate::geometry::Ray;
 use crate::light::line::TowardRay;
 use crate::light::{Light, LineSampling};
@@ -262,9 +267,30 @@ struct Path<'a, 'r> {
     aims: Aims,
     /// The branch a split camera segment left for later: what lies beyond it.
     pending: Option<Fork>,
+    /// A continuation whose weight waits for the first hit of its ray (footprints).
+    deferred: Option<Deferred>,
     /// The product of the split's weights in beta (T or 1 - T; 1 without a split):
     /// Russian roulette divides it out, so that it does not undo the split.
     split_w: f32,
+}
+
+/// A continuation drawn from a mixture with footprints: its weight f / p_mix needs the
+/// footprints' densities, which need the first surface the ray hits
+/// (integrator::footprint), so it is applied once the ray is traced.
+#[derive(Clone, Copy)]
+struct Deferred {
+    /// The vertex the ray left.
+    x: Vec3,
+    /// f cos at a surface, the phase function at a medium collision.
+    f: Vec3,
+    /// The mixture's density of the direction without the footprints.
+    p_rest: f64,
+    /// The footprints' fraction of the mixture at the vertex.
+    frac: f64,
+    /// The footprint (its index in the plan) and the lit point that drew the direction.
+    drawn: Option<(usize, Vec3)>,
+    /// The shading normal at a surface vertex; None at a medium collision.
+    ns: Option<Vec3>,
 }
 
 /// A path's state at the far end of a split segment.
@@ -307,6 +333,7 @@ impl<'a, 'r> Path<'a, 'r> {
             eq: Vec::new(),
             aims: Aims::default(),
             pending: None,
+            deferred: None,
             split_w: 1.0,
         }
     }
@@ -332,9 +359,12 @@ impl<'a, 'r> Path<'a, 'r> {
         self.note(|| format!("ray o={o} d={d}"));
         'segments: loop {
             let mut sp = self.find_surface();
-            let mut next = match self.vol {
-                Some(vol) => self.through_medium(vol, sp),
-                None => Next::Reach,
+            let mut next = match self.deferred.take() {
+                Some(d) if !self.resolve_deferred(d, sp.as_ref()) => Next::End,
+                _ => match self.vol {
+                    Some(vol) => self.through_medium(vol, sp),
+                    None => Next::Reach,
+                },
             };
             loop {
                 next = match next {
@@ -678,7 +708,9 @@ impl<'a, 'r> Path<'a, 'r> {
         let w = if last || mode == EmitterSampling::LightOnly {
             1.0
         } else {
-            power_heuristic(f64::from(es.pdf), self.mixture_pdf(mixing, ph, wi))
+            let p_cont =
+                self.mixture_pdf(mixing, ph, wi) + self.footprint_term(mixing, p, es.p, es.n);
+            power_heuristic(f64::from(es.pdf), p_cont)
         };
         let contrib = self.beta * es.le * (ph * w / f64::from(es.pdf)) as f32;
         if contrib.max_element() <= 0.0 {
@@ -708,7 +740,107 @@ impl<'a, 'r> Path<'a, 'r> {
             normal.map(Vec3::as_dvec3),
             dp.lights.iter().map(|&i| &lights[i]),
         );
-        (!self.aims.is_empty()).then_some(dp)
+        (!self.aims.is_empty() || !dp.footprints.is_empty()).then_some(dp)
+    }
+
+    /// The mixture's fractions at this vertex (aims set): the BSDF's or phase function's,
+    /// the light-aimed techniques', the footprints'. Where there are both aims and
+    /// footprints they share what the BSDF leaves.
+    #[inline(always)]
+    fn fractions(&self, dp: &DirectionPlan) -> (f64, f64, f64) {
+        let alpha = dp.bsdf_fraction;
+        match (self.aims.is_empty(), dp.footprints.is_empty()) {
+            (false, true) => (alpha, 1.0 - alpha, 0.0),
+            (true, false) => (alpha, 0.0, 1.0 - alpha),
+            (false, false) => (alpha, 0.5 * (1.0 - alpha), 0.5 * (1.0 - alpha)),
+            (true, true) => (1.0, 0.0, 0.0),
+        }
+    }
+
+    /// A direction from the footprints at x: a footprint by share (`u_pick`), a direction
+    /// from its light (`u`), and the first surface point that light ray hits. Returns the
+    /// footprint's index in the plan and the point.
+    #[inline(always)]
+    fn footprint_sample(
+        &mut self,
+        dp: &DirectionPlan,
+        u_pick: f64,
+        u: [f64; 3],
+    ) -> Option<(usize, Vec3)> {
+        let mut acc = 0.0;
+        let mut k = dp.footprints.len() - 1;
+        for (i, f) in dp.footprints.iter().enumerate() {
+            acc += f.share;
+            if u_pick < acc {
+                k = i;
+                break;
+            }
+        }
+        self.c.closest += 1;
+        let y = dp.footprints[k].sample_point(self.scene, u[0], u[1])?;
+        Some((k, y))
+    }
+
+    /// sum_j share_j p_j(w) over the footprints, for the direction from x whose first hit
+    /// is y (geometric normal n); `drawn`, the footprint that drew y, is known to light it.
+    #[inline(always)]
+    fn footprint_pdf(
+        &mut self,
+        dp: &DirectionPlan,
+        x: Vec3,
+        y: Vec3,
+        n: Vec3,
+        drawn: Option<usize>,
+    ) -> f64 {
+        let mut sum = 0.0;
+        for (j, f) in dp.footprints.iter().enumerate() {
+            let p = f.density(x.as_dvec3(), y.as_dvec3(), n.as_dvec3());
+            if p > 0.0
+                && (drawn == Some(j) || {
+                    self.c.closest += 1;
+                    f.lights_first(self.scene, y)
+                })
+            {
+                sum += f.share * p;
+            }
+        }
+        sum
+    }
+
+    /// Applies a deferred continuation's weight now that its ray found `sp` (or nothing):
+    /// fails a footprint's sample whose ray hit something other than the drawn point, adds
+    /// the footprints' density to p_mix, sets the previous vertex's pdf, plays Russian
+    /// roulette. False when the path ends.
+    #[inline(always)]
+    fn resolve_deferred(&mut self, d: Deferred, sp: Option<&SurfacePoint>) -> bool {
+        let Some(dp) = self.plan.direction.as_ref() else {
+            return false;
+        };
+        if let Some((_, y)) = d.drawn
+            && !sp.is_some_and(|s| footprint::reached(s.p, y, d.x))
+        {
+            self.note(|| "the lit point drawn is not the ray's first hit: the path ends".into());
+            return false;
+        }
+        let p_f = match sp {
+            Some(s) => self.footprint_pdf(dp, d.x, s.p, s.ng, d.drawn.map(|(j, _)| j)),
+            None => 0.0,
+        };
+        let p_mix = d.p_rest + d.frac * p_f;
+        if !(p_mix > 0.0) {
+            return false;
+        }
+        // p_mix is +inf only exactly at a light: the weight is then 0.
+        self.beta *= d.f * (1.0 / p_mix) as f32;
+        self.prev = match d.ns {
+            Some(ns) => Prev::Surface(p_mix, ns),
+            None => Prev::Medium(p_mix),
+        };
+        self.note(|| format!("continuation weighed at its hit: footprints {p_f}, p_mix {p_mix}"));
+        if self.beta.max_element() <= 0.0 {
+            return false;
+        }
+        matches!(self.roulette(), Next::Trace)
     }
 
     /// The density of a continuation that mixes (`mixing`, with the aims at this vertex)
@@ -719,9 +851,27 @@ impl<'a, 'r> Path<'a, 'r> {
         match mixing {
             None => p_own,
             Some(dp) => {
-                let alpha = dp.bsdf_fraction;
-                alpha * p_own + (1.0 - alpha) * self.aims.pdf(wi)
+                let (own, aims, _) = self.fractions(dp);
+                let p_aims = if aims > 0.0 {
+                    aims * self.aims.pdf(wi)
+                } else {
+                    0.0
+                };
+                own * p_own + p_aims
             }
+        }
+    }
+
+    /// The footprints' part of the continuation's density towards a point q (normal n) that
+    /// the vertex x sees first (a next-event sample's point): 0 without footprints.
+    #[inline(always)]
+    fn footprint_term(&mut self, mixing: Option<&DirectionPlan>, x: Vec3, q: Vec3, n: Vec3) -> f64 {
+        match mixing {
+            Some(dp) if !dp.footprints.is_empty() => {
+                let (_, _, frac) = self.fractions(dp);
+                frac * self.footprint_pdf(dp, x, q, n, None)
+            }
+            _ => 0.0,
         }
     }
 
@@ -742,22 +892,49 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let alpha = dp.bsdf_fraction;
-                let wi = if u_pick < alpha {
+                let (own, aims, foot) = self.fractions(dp);
+                let mut drawn = None;
+                let wi = if u_pick < own {
                     phase::hg_sample(d, g, u[0], u[1]).0
-                } else {
-                    let Some(wi) = self.aims.sample((u_pick - alpha) / (1.0 - alpha), u) else {
+                } else if u_pick < own + aims || foot == 0.0 {
+                    let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
                         return Next::End;
                     };
                     wi
+                } else {
+                    let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
+                    else {
+                        self.note(|| "the footprint's light ray hit nothing: the path ends".into());
+                        return Next::End;
+                    };
+                    drawn = Some((k, y));
+                    let Some(wi) = (y - p).try_normalize() else {
+                        return Next::End;
+                    };
+                    wi.as_dvec3()
                 };
                 let ph = phase::hg_eval(wi.dot(d), g);
+                let p_rest = self.mixture_pdf(mixing, ph, wi);
+                if foot > 0.0 {
+                    self.ray = Ray::new(p, wi.as_vec3());
+                    self.prev_p = p;
+                    self.deferred = Some(Deferred {
+                        x: p,
+                        f: Vec3::splat(ph as f32),
+                        p_rest,
+                        frac: foot,
+                        drawn,
+                        ns: None,
+                    });
+                    let nd = self.ray.d;
+                    self.note(|| format!("continuation (weighed at its hit): ray d={nd}"));
+                    return Next::Trace;
+                }
                 // p_mix is +inf only exactly at a light: the weight is then 0.
-                let p_mix = self.mixture_pdf(mixing, ph, wi);
-                let weight = ph / p_mix;
+                let weight = ph / p_rest;
                 self.beta *= weight as f32;
-                self.note(|| format!("direction mixture: phase {ph}, p_mix {p_mix}"));
-                (wi, p_mix)
+                self.note(|| format!("direction mixture: phase {ph}, p_mix {p_rest}"));
+                (wi, p_rest)
             }
         };
         self.ray = Ray::new(p, wi.as_vec3());
@@ -894,10 +1071,11 @@ impl<'a, 'r> Path<'a, 'r> {
             return;
         }
         let w = match mode {
-            EmitterSampling::Mis => power_heuristic(
-                f64::from(es.pdf),
-                self.continuation_pdf(sp, wo, es.wi, mixing),
-            ) as f32,
+            EmitterSampling::Mis => {
+                let p_cont = self.continuation_pdf(sp, wo, es.wi, mixing)
+                    + self.footprint_term(mixing, sp.p, es.p, es.n);
+                power_heuristic(f64::from(es.pdf), p_cont) as f32
+            }
             _ => 1.0,
         };
         self.c.shadow += 1;
@@ -1013,6 +1191,8 @@ impl<'a, 'r> Path<'a, 'r> {
         mixing: Option<&DirectionPlan>,
     ) -> Next {
         let material = self.scene.materials[sp.material as usize].at(sp.uv);
+        let mut drawn = None;
+        let mut deferred_frac = 0.0;
         let (wi, f, pdf) = match mixing {
             None => {
                 let u_lobe = self.rng.f32();
@@ -1026,22 +1206,34 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let alpha = dp.bsdf_fraction;
-                let wi = if u_pick < alpha {
-                    let u_lobe = (u_pick / alpha) as f32;
+                let (own, aims, foot) = self.fractions(dp);
+                let wi = if u_pick < own {
+                    let u_lobe = (u_pick / own) as f32;
                     let u_dir = [u[0] as f32, u[1] as f32];
                     let Some(bs) = material.sample(wo, sp.ns, u_lobe, u_dir) else {
                         self.note(|| "no BRDF sample: the path ends".into());
                         return Next::End;
                     };
                     bs.wi
-                } else {
-                    let Some(wi) = self.aims.sample((u_pick - alpha) / (1.0 - alpha), u) else {
+                } else if u_pick < own + aims || foot == 0.0 {
+                    let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
                         return Next::End;
                     };
                     wi.as_vec3()
+                } else {
+                    let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
+                    else {
+                        self.note(|| "the footprint's light ray hit nothing: the path ends".into());
+                        return Next::End;
+                    };
+                    drawn = Some((k, y));
+                    let Some(wi) = (y - sp.p).try_normalize() else {
+                        return Next::End;
+                    };
+                    wi
                 };
                 let f = material.eval(wo, wi, sp.ns);
+                deferred_frac = foot;
                 (wi, f, self.continuation_pdf(sp, wo, wi, mixing))
             }
         };
@@ -1049,6 +1241,29 @@ impl<'a, 'r> Path<'a, 'r> {
         if wi.dot(sp.ng) <= 0.0 || cos <= 0.0 || f.max_element() <= 0.0 {
             self.note(|| "continuation below the surface or of zero BRDF: the path ends".into());
             return Next::End;
+        }
+        if deferred_frac > 0.0 {
+            if self.events == self.plan.max_depth
+                && !self.plan.has_environment
+                && self.plan.emitters.is_none()
+            {
+                // As below: nothing left for the last event's continuation to find.
+                return Next::End;
+            }
+            self.prev = Prev::Surface(pdf, sp.ns);
+            self.prev_p = sp.p;
+            self.ray = sp.spawn(wi);
+            self.deferred = Some(Deferred {
+                x: sp.p,
+                f: f * cos,
+                p_rest: pdf,
+                frac: deferred_frac,
+                drawn,
+                ns: Some(sp.ns),
+            });
+            let (o, d) = (self.ray.o, self.ray.d);
+            self.note(|| format!("continuation (weighed at its hit): ray o={o} d={d}"));
+            return Next::Trace;
         }
         // pdf is +inf only exactly at a light: the weight is then 0.
         self.beta *= f * (f64::from(cos) / pdf) as f32;

@@ -38,6 +38,8 @@ pub struct EmitterSample {
     pub wi: Vec3,
     /// The emitting point.
     pub p: Vec3,
+    /// The emitting triangle's unit front normal.
+    pub n: Vec3,
     /// Emitted radiance towards the shading point.
     pub le: Vec3,
     /// The solid-angle pdf of wi (finite and positive).
@@ -143,7 +145,13 @@ impl Emitters {
         }
         let pdf = (self.pdf_area(t.emission, t.two_sided) * f64::from(d2) / f64::from(cos_e.abs()))
             as f32;
-        (pdf > 0.0 && pdf.is_finite()).then_some(EmitterSample { wi, p: q, le, pdf })
+        (pdf > 0.0 && pdf.is_finite()).then_some(EmitterSample {
+            wi,
+            p: q,
+            n: t.n,
+            le,
+            pdf,
+        })
     }
 
     /// The solid-angle pdf with which [`Emitters::sample`], from p, picks the point q of an

@@ -58,8 +58,11 @@ fn render_with(
     seed: u64,
     direction: &str,
     split: &str,
+    lit: &str,
 ) -> verity::render::RenderResult {
-    use verity::scene::desc::{DIRECTION_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, pick};
+    use verity::scene::desc::{
+        DIRECTION_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, pick,
+    };
     let mut d = desc.clone();
     d.render.width = size.0;
     d.render.height = size.1;
@@ -67,6 +70,7 @@ fn render_with(
     d.render.seed = seed;
     d.render.direction_sampling = pick("direction", direction, DIRECTION_SAMPLING_CHOICES).unwrap();
     d.render.medium_split = pick("split", split, MEDIUM_SPLIT_CHOICES).unwrap();
+    d.render.lit_surface_sampling = pick("lit", lit, LIT_SURFACE_SAMPLING_CHOICES).unwrap();
     common::run(&verity::Scene::build(&d).unwrap(), None)
 }
 
@@ -83,13 +87,20 @@ fn mixture_and_split_render_the_v01_image() {
     let mut failures = Vec::new();
     for &(name, size, spp_old, spp_new) in cases {
         let desc = load(name);
-        let old = blocks(&render_with(&desc, size, spp_old, 11, "bsdf", "none"), nb);
-        for (direction, split) in [
-            ("mixture", "camera"),
-            ("mixture", "none"),
-            ("bsdf", "camera"),
+        let old = blocks(
+            &render_with(&desc, size, spp_old, 11, "bsdf", "none", "off"),
+            nb,
+        );
+        for (direction, split, lit) in [
+            ("mixture", "camera", "on"),
+            ("mixture", "camera", "off"),
+            ("mixture", "none", "auto"),
+            ("bsdf", "camera", "auto"),
         ] {
-            let new = blocks(&render_with(&desc, size, spp_new, 12, direction, split), nb);
+            let new = blocks(
+                &render_with(&desc, size, spp_new, 12, direction, split, lit),
+                nb,
+            );
             for (k, (a, b)) in old.iter().zip(&new).enumerate() {
                 let var = a.1 + b.1;
                 let z = if var > 0.0 {
@@ -103,11 +114,11 @@ fn mixture_and_split_render_the_v01_image() {
                 } else {
                     format!("block {k}")
                 };
-                // 17 values per configuration, 12 configurations: 4.5 sigma is a
+                // 17 values per configuration, 16 configurations: 4.5 sigma is a
                 // one-in-30000 event for each.
                 if z.abs() > 4.5 {
                     failures.push(format!(
-                        "{name} {direction}/{split} {what}: {} against v0.1's {} (z {z:.2})",
+                        "{name} {direction}/{split}/{lit} {what}: {} against v0.1's {} (z {z:.2})",
                         b.0, a.0
                     ));
                 }

@@ -11,6 +11,7 @@ mod bad_input;
 mod compare;
 mod diagnose;
 mod directions;
+mod footprints;
 mod gltf;
 mod interrupt;
 mod media;

@@ -49,6 +49,15 @@ pub enum DirectionSamplingChoice {
     Mixture,
 }
 
+/// Whether continuations are also aimed at the surfaces that point and spot lights light
+/// directly (integrator::footprint).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LitSurfaceSamplingChoice {
+    Auto,
+    Off,
+    On,
+}
+
 /// How a ray segment through a scattering medium chooses between its collision and what
 /// lies beyond it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -92,6 +101,13 @@ pub const DIRECTION_SAMPLING_CHOICES: &[(&str, DirectionSamplingChoice)] = &[
     ("mixture", DirectionSamplingChoice::Mixture),
 ];
 
+/// The words of `lit_surface_sampling` and what they mean.
+pub const LIT_SURFACE_SAMPLING_CHOICES: &[(&str, LitSurfaceSamplingChoice)] = &[
+    ("auto", LitSurfaceSamplingChoice::Auto),
+    ("off", LitSurfaceSamplingChoice::Off),
+    ("on", LitSurfaceSamplingChoice::On),
+];
+
 /// The words of `medium_split` and what they mean.
 pub const MEDIUM_SPLIT_CHOICES: &[(&str, MediumSplitChoice)] = &[
     ("auto", MediumSplitChoice::Auto),
@@ -127,6 +143,7 @@ pub struct RenderDesc {
     pub medium_sampling: MediumSamplingChoice,
     pub line_sampling: LineSamplingChoice,
     pub direction_sampling: DirectionSamplingChoice,
+    pub lit_surface_sampling: LitSurfaceSamplingChoice,
     pub medium_split: MediumSplitChoice,
 }
 
@@ -144,6 +161,7 @@ impl Default for RenderDesc {
             medium_sampling: MediumSamplingChoice::Auto,
             line_sampling: LineSamplingChoice::Auto,
             direction_sampling: DirectionSamplingChoice::Auto,
+            lit_surface_sampling: LitSurfaceSamplingChoice::Auto,
             medium_split: MediumSplitChoice::Auto,
         }
     }
@@ -161,6 +179,7 @@ const RENDER_KEYS: &[&str] = &[
     "medium_sampling",
     "line_sampling",
     "direction_sampling",
+    "lit_surface_sampling",
     "medium_split",
 ];
 
@@ -192,6 +211,11 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             "direction_sampling",
             d.direction_sampling,
             DIRECTION_SAMPLING_CHOICES,
+        )?,
+        lit_surface_sampling: t.choice(
+            "lit_surface_sampling",
+            d.lit_surface_sampling,
+            LIT_SURFACE_SAMPLING_CHOICES,
         )?,
         medium_split: t.choice("medium_split", d.medium_split, MEDIUM_SPLIT_CHOICES)?,
     };

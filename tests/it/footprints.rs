@@ -1,0 +1,339 @@
+//! Continuations aimed at the surfaces a light lights (`lit_surface_sampling`,
+//! integrator::footprint).
+//!
+//! - The sampler follows its density: directions from a vertex, drawn through a light's
+//!   first hits in a room with an occluder, a sphere and culled walls, binned over the
+//!   sphere and chi-square tested against the density integrated per bin (the density as
+//!   the integrator evaluates it: the ray's first hit, lit first by the light); the share
+//!   of samples that succeed against the density's total mass (the technique is
+//!   defective: a drawn point the vertex does not see fails).
+//! - Unbiased: images with footprints on equal those with them off (and v0.1's,
+//!   tests/it/directions.rs) within 4.5 sigma, image mean and blocks.
+//! - The plan: where auto turns them on, what "on", "off" and `direction_sampling =
+//!   "bsdf"` do, and that `render -v` says so.
+
+use crate::common;
+
+use glam::Vec3;
+use verity::geometry::Ray;
+use verity::integrator::SurfacePoint;
+use verity::integrator::footprint::{Footprint, reached};
+use verity::plan::Plan;
+
+/// A room (walls culled from outside), a floor, a box and a ball, lit by `light`.
+fn room(light: &str) -> String {
+    format!(
+        r#"
+[render]
+width = 32
+height = 24
+max_depth = 3
+
+[camera]
+eye = [0.0, 1.5, 4.5]
+target = [0.0, 0.6, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y = 55.0
+
+[[material]]
+name = "grey"
+albedo = 0.5
+
+[[object]]
+shape = "cube"
+material = "grey"
+scale = [-3.0, -2.0, -3.0]
+translate = [0.0, 2.0, 0.0]
+cull_back_faces = true
+
+[[object]]
+shape = "cube"
+material = "grey"
+scale = 0.4
+rotate = [0.0, 25.0, 0.0]
+translate = [0.3, 0.4, -0.2]
+
+[[object]]
+shape = "sphere"
+material = "grey"
+scale = 0.35
+translate = [-0.8, 0.35, 0.3]
+
+{light}
+"#
+    )
+}
+
+const SPOT: &str = r#"
+[[light]]
+kind = "spot"
+position = [0.2, 3.2, 0.1]
+direction = [-0.1, -1.0, -0.05]
+inner_angle = 20.0
+outer_angle = 35.0
+intensity = 20.0
+"#;
+
+const POINT: &str = r#"
+[[light]]
+kind = "point"
+position = [1.1, 1.9, 0.8]
+intensity = 5.0
+"#;
+
+/// The chi-square critical value at a tail probability of 1e-4 (Wilson-Hilferty).
+fn chi2_critical(dof: usize) -> f64 {
+    let k = dof as f64;
+    let z = 3.719;
+    k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3)
+}
+
+/// (chi-square, degrees of freedom, z of the floor's share) of the footprint's sampler at
+/// vertex x, on the floor of the room: the successful samples' points binned by position,
+/// against the density the integrator evaluates (the direction's density at x, through the
+/// ray's first hit and the light's visibility test) changed to area, integrated per bin by
+/// a midpoint rule. In area the density is bounded (in direction it has an integrable pole
+/// at every silhouette, which no midpoint rule integrates well); the Jacobian itself is
+/// checked in closed form by integrator::footprint's own tests.
+fn chi_square(scene_text: &str, x: Vec3) -> (f64, usize, f64) {
+    let scene = common::scene(scene_text);
+    let f = Footprint::of(0, &scene.lights[0]).expect("a point or spot light");
+    // The floor y = 0, x and z in [-3, 3].
+    let nb = 24usize;
+    let cell = 6.0 / nb as f64;
+    let bin = |y: Vec3| {
+        let i = (((y.x + 3.0) / cell as f32) as usize).min(nb - 1);
+        let j = (((y.z + 3.0) / cell as f32) as usize).min(nb - 1);
+        i * nb + j
+    };
+    let on_floor = |y: Vec3| y.y.abs() < 1e-4 && y.x.abs() < 3.0 && y.z.abs() < 3.0;
+    // The density of the points x sees, per square metre: p(w) cos / d^2, w towards y.
+    let area_density = |y: Vec3| {
+        let v = y - x;
+        let d2 = f64::from(v.length_squared());
+        let w = v / d2.sqrt() as f32;
+        match SurfacePoint::find(&scene, &Ray::new(x, w), f32::INFINITY) {
+            Some(sp) if reached(sp.p, y, x) => {
+                f.pdf_towards(&scene, x, w) * f64::from(w.y.abs()) / d2
+            }
+            _ => 0.0,
+        }
+    };
+    let sub = 8usize;
+    let mut mass = vec![0.0f64; nb * nb];
+    for (k, m) in mass.iter_mut().enumerate() {
+        let (i, j) = (k / nb, k % nb);
+        let mut sum = 0.0;
+        for a in 0..sub {
+            for b in 0..sub {
+                let px = -3.0 + cell * (i as f64 + (a as f64 + 0.5) / sub as f64);
+                let pz = -3.0 + cell * (j as f64 + (b as f64 + 0.5) / sub as f64);
+                sum += area_density(Vec3::new(px as f32, 0.0, pz as f32));
+            }
+        }
+        *m = sum * (cell / sub as f64).powi(2);
+    }
+    let total: f64 = mass.iter().sum();
+    // Draw: a point lit first, kept when x sees it (the integrator's success test).
+    let n = 200_000u64;
+    let mut counts = vec![0u64; nb * nb];
+    let mut floor = 0u64;
+    let mut rng = verity::math::rng::SampleRng::new(3, 1, 4);
+    for _ in 0..n {
+        let Some(y) = f.sample_point(&scene, rng.f64(), rng.f64()) else {
+            continue;
+        };
+        let Some(w) = (y - x).try_normalize() else {
+            continue;
+        };
+        let Some(sp) = SurfacePoint::find(&scene, &Ray::new(x, w), f32::INFINITY) else {
+            continue;
+        };
+        if reached(sp.p, y, x) && on_floor(y) {
+            floor += 1;
+            counts[bin(y)] += 1;
+        }
+    }
+    assert!(
+        total > 0.05,
+        "the floor holds {total} of the density: not a test"
+    );
+    let share = floor as f64 / n as f64;
+    let z_share = (share - total) / (total * (1.0 - total) / n as f64).sqrt();
+    // Bins expecting fewer than 5 samples are pooled into one.
+    let (mut chi2, mut dof) = (0.0, 0usize);
+    let (mut pool_e, mut pool_o) = (0.0, 0.0);
+    for (m, &c) in mass.iter().zip(&counts) {
+        let e = m * n as f64;
+        if e >= 5.0 {
+            chi2 += (c as f64 - e).powi(2) / e;
+            dof += 1;
+        } else {
+            pool_e += e;
+            pool_o += c as f64;
+        }
+    }
+    if pool_e > 0.0 {
+        chi2 += (pool_o - pool_e).powi(2) / pool_e;
+        dof += 1;
+    }
+    (chi2, dof - 1, z_share)
+}
+
+#[test]
+fn the_sampler_follows_its_density_in_a_room_with_occluders() {
+    for (label, light, x) in [
+        (
+            "spot, vertex beside the box",
+            SPOT,
+            Vec3::new(0.9, 0.9, 0.6),
+        ),
+        (
+            "spot, vertex above the ball",
+            SPOT,
+            Vec3::new(-0.7, 1.2, 0.4),
+        ),
+        (
+            "point, vertex in the room",
+            POINT,
+            Vec3::new(-0.5, 1.4, -0.9),
+        ),
+    ] {
+        let (chi2, dof, z) = chi_square(&room(light), x);
+        assert!(
+            chi2 < chi2_critical(dof),
+            "{label}: chi2 {chi2:.1} with {dof} dof"
+        );
+        assert!(
+            z.abs() < 4.0,
+            "{label}: the floor's share of the samples, z {z:.2}"
+        );
+    }
+}
+
+/// Per block (and for the whole image): the mean of channel 0 and the variance of that
+/// mean.
+fn blocks(r: &verity::render::RenderResult, nb: usize) -> Vec<(f64, f64)> {
+    let (w, h) = (r.film.width, r.film.height);
+    let mut out = vec![(0.0, 0.0); nb * nb + 1];
+    let mut counts = vec![0usize; nb * nb + 1];
+    for (i, p) in r.film.pixels.iter().enumerate() {
+        let (x, y) = (i % w, i / w);
+        let b = (y * nb / h) * nb + x * nb / w;
+        for k in [b, nb * nb] {
+            out[k].0 += p.mean[0];
+            out[k].1 += p.var_of_mean()[0];
+            counts[k] += 1;
+        }
+    }
+    for (o, &n) in out.iter_mut().zip(&counts) {
+        let n = n as f64;
+        *o = (o.0 / n, o.1 / (n * n));
+    }
+    out
+}
+
+#[test]
+fn footprints_on_render_the_image_of_footprints_off() {
+    let fog = "[medium]\ndensity = 0.3\nalbedo = 0.8\ng = 0.3\n";
+    let cases = [
+        ("spot in fog", format!("{}{fog}", room(SPOT))),
+        (
+            "point and spot in fog",
+            format!("{}{POINT}{fog}", room(SPOT)),
+        ),
+        ("spot, no fog", room(SPOT)),
+    ];
+    let nb = 4;
+    let mut failures = Vec::new();
+    for (label, text) in &cases {
+        let render = |mode: &str, spp: u32, seed: u64| {
+            let mut d = common::desc(text);
+            d.render.spp = spp;
+            d.render.seed = seed;
+            d.render.direction_sampling = verity::scene::desc::DirectionSamplingChoice::Mixture;
+            d.render.lit_surface_sampling = verity::scene::desc::pick(
+                "lit_surface_sampling",
+                mode,
+                verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES,
+            )
+            .unwrap();
+            let scene = verity::Scene::build(&d).unwrap();
+            let plan = Plan::of(&scene);
+            let n_fp = plan.direction.as_ref().map_or(0, |dp| dp.footprints.len());
+            assert_eq!(n_fp > 0, mode == "on", "{label} {mode}: {plan}");
+            blocks(&common::run(&scene, None), nb)
+        };
+        let off = render("off", 512, 21);
+        let on = render("on", 512, 22);
+        for (k, (a, b)) in off.iter().zip(&on).enumerate() {
+            let z = (b.0 - a.0) / (a.1 + b.1).sqrt();
+            // 17 values per scene, 3 scenes: 4.5 sigma is a one-in-3000 event for all.
+            if z.is_nan() || z.abs() > 4.5 {
+                failures.push(format!(
+                    "{label} block {k}: on {} off {} (z {z:.2})",
+                    b.0, a.0
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
+    let plan = |text: &str, mode: &str, direction: &str| {
+        let mut d = common::desc(text);
+        d.render.lit_surface_sampling = verity::scene::desc::pick(
+            "lit",
+            mode,
+            verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES,
+        )
+        .unwrap();
+        d.render.direction_sampling = verity::scene::desc::pick(
+            "direction",
+            direction,
+            verity::scene::desc::DIRECTION_SAMPLING_CHOICES,
+        )
+        .unwrap();
+        let p = Plan::of(&verity::Scene::build(&d).unwrap());
+        let lights = p
+            .direction
+            .as_ref()
+            .map(|dp| dp.footprints.iter().map(|f| f.light).collect::<Vec<_>>());
+        (lights, p.to_string())
+    };
+    let thick = format!(
+        "{}{POINT}[medium]\ndensity = 0.3\nalbedo = 0.8\n",
+        room(SPOT)
+    );
+    let thin = format!(
+        "{}{POINT}[medium]\ndensity = 0.001\nalbedo = 0.8\n",
+        room(SPOT)
+    );
+    // Auto: where the mixture aims at the lights (fog thick enough at them).
+    assert_eq!(plan(&thick, "auto", "auto").0, Some(vec![0, 1]));
+    assert_eq!(plan(&thin, "auto", "auto").0, None);
+    // Without fog auto leaves them off; "on" turns them on anyway.
+    assert_eq!(plan(&room(SPOT), "auto", "auto").0, None);
+    assert_eq!(plan(&room(SPOT), "on", "auto").0, Some(vec![0]));
+    assert_eq!(plan(&thin, "on", "auto").0, Some(vec![0, 1]));
+    // "off", and BSDF sampling alone, leave them out.
+    assert_eq!(plan(&thick, "off", "auto").0.map(|v| v.len()), Some(0));
+    assert_eq!(plan(&thick, "on", "bsdf").0, None);
+    // A line light has no footprint; max_depth 1 has no continuation to aim.
+    let line = room(
+        "[[light]]\nkind = \"line\"\na = [-1.0, 2.0, 0.0]\nb = [1.0, 2.0, 0.0]\nintensity = 5.0\n",
+    );
+    assert_eq!(plan(&line, "on", "auto").0, None);
+    let depth1 = room(SPOT).replace("max_depth = 3", "max_depth = 1");
+    let (fp, text) = plan(&depth1, "on", "auto");
+    assert_eq!(fp, None);
+    assert!(text.contains("no lit surface to aim at"), "{text}");
+    // render -v says which lights' surfaces are aimed at.
+    let (_, text) = plan(&thick, "auto", "auto");
+    assert!(
+        text.contains("at the surfaces lit by lights [0, 1]"),
+        "{text}"
+    );
+}
