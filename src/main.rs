@@ -176,6 +176,10 @@ struct RenderArgs {
     /// light directly (overrides [render] lit_surface_sampling): auto, off, on.
     #[arg(long, value_name = "NAME")]
     lit_surface_sampling: Option<String>,
+    /// Whether continuations are also drawn from directions learnt in a short training
+    /// pass before the render (overrides [render] guiding): auto, off, on.
+    #[arg(long, value_name = "NAME")]
+    guiding: Option<String>,
     /// How a segment through a scattering medium chooses between its collision and what
     /// lies beyond it (overrides [render] medium_split): auto, camera, none.
     #[arg(long, value_name = "NAME")]
@@ -251,8 +255,9 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 /// The estimator flags, which override the [render] keys of the same names.
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
-        DIRECTION_SAMPLING_CHOICES, LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
-        MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, TRANSMITTANCE_CHOICES, pick,
+        DIRECTION_SAMPLING_CHOICES, GUIDING_CHOICES, LINE_SAMPLING_CHOICES,
+        LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES,
+        TRANSMITTANCE_CHOICES, pick,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -275,6 +280,9 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
         desc.render.lit_surface_sampling =
             pick("--lit-surface-sampling", l, LIT_SURFACE_SAMPLING_CHOICES)
                 .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(g) = &a.guiding {
+        desc.render.guiding = pick("--guiding", g, GUIDING_CHOICES).map_err(anyhow::Error::msg)?;
     }
     if let Some(m) = &a.medium_split {
         desc.render.medium_split =

@@ -5,12 +5,13 @@
 use std::fmt;
 
 use crate::integrator::footprint::Footprint;
+use crate::integrator::guide::Guide;
 use crate::light::LineSampling;
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, LineSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice,
-    MediumSplitChoice, TransmittanceChoice,
+    DirectionSamplingChoice, GuidingChoice, LineSamplingChoice, LitSurfaceSamplingChoice,
+    MediumSamplingChoice, MediumSplitChoice, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -68,6 +69,9 @@ pub struct DirectionPlan {
     pub lights: Vec<usize>,
     /// The lights whose directly lit surfaces are aimed at, with their shares.
     pub footprints: Vec<Footprint>,
+    /// The learnt directions (`guiding`): set by the training before the render
+    /// (render::Settings::prepare), None until then.
+    pub guide: Option<std::sync::Arc<Guide>>,
 }
 
 /// The per-scene decisions.
@@ -87,6 +91,9 @@ pub struct Plan {
     pub has_surfaces: bool,
     /// None: no surface emits, no emission code runs. Otherwise how emitters are gathered.
     pub emitters: Option<EmitterSampling>,
+    /// The samples per pixel of the guide's training before the render (`guiding`;
+    /// integrator::guide), or None: no guide.
+    pub guide_training: Option<u32>,
     /// Human-readable lines: what was chosen and what is skipped.
     pub notes: Vec<String>,
 }
@@ -215,7 +222,9 @@ impl Plan {
             }
         };
         let direction = direction_plan(scene, &lights, medium.as_ref(), &mut notes);
+        let guide_training = guide_training(scene, &lights, medium.as_ref(), &mut notes);
         Plan {
+            guide_training,
             max_depth: r.max_depth,
             direction,
             line_sampling,
@@ -226,6 +235,45 @@ impl Plan {
             has_surfaces,
             emitters,
             notes,
+        }
+    }
+}
+
+/// The samples per pixel that train the guide before the render with `guiding = "on"`: a
+/// sixteenth of the scene's spp, 1 to 4, where paths continue (max_depth >= 2) through
+/// something that scatters (surfaces, or a medium with albedo) and something emits; none
+/// with "off", "auto" (measured: it pays on the showcase alone) or `direction_sampling =
+/// "bsdf"`.
+fn guide_training(
+    scene: &Scene,
+    lights: &[usize],
+    medium: Option<&MediumPlan>,
+    notes: &mut Vec<String>,
+) -> Option<u32> {
+    let r = &scene.render;
+    let choice = r.guiding;
+    if choice == GuidingChoice::Off || r.direction_sampling == DirectionSamplingChoice::Bsdf {
+        return None;
+    }
+    let scatters = !scene.accel.is_empty() || medium.is_some_and(|m| m.scatters);
+    let lit =
+        !lights.is_empty() || scene.environment.max_element() > 0.0 || !scene.emitters.is_empty();
+    if r.max_depth < 2 || !scatters || !lit {
+        if choice == GuidingChoice::On {
+            notes.push(
+                "guiding = \"on\" with max_depth 1 or nothing to scatter or no light: no guide"
+                    .into(),
+            );
+        }
+        return None;
+    }
+    match choice {
+        GuidingChoice::On => Some((r.spp / 16).clamp(1, 4)),
+        // Measured (docs/PERFORMANCE.md): 1.2x on the showcase's median, a loss on every
+        // other scene of scenes/ and scenes/bench; no rule tells them apart yet.
+        _ => {
+            notes.push("guiding: off (auto; \"on\" learns directions before the render)".into());
+            None
         }
     }
 }
@@ -289,6 +337,7 @@ fn direction_plan(
         bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
         lights: aimed,
         footprints,
+        guide: None,
     })
 }
 
@@ -456,6 +505,23 @@ impl fmt::Display for Plan {
                 d.footprints.iter().map(|f| f.light).collect::<Vec<_>>()
             )?,
             None => writeln!(f, "  directions: BSDF/phase sampling alone")?,
+        }
+        match (
+            self.guide_training,
+            self.direction.as_ref().and_then(|d| d.guide.as_ref()),
+        ) {
+            (Some(spp), Some(g)) => {
+                let (trained, cells) = g.coverage();
+                writeln!(
+                    f,
+                    "  guiding: directions learnt from {spp} spp before the render, {trained} of {cells} cells"
+                )?
+            }
+            (Some(spp), None) => writeln!(
+                f,
+                "  guiding: directions learnt from {spp} spp before the render"
+            )?,
+            (None, _) => {}
         }
         for n in &self.notes {
             writeln!(f, "  skip: {n}")?;

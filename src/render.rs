@@ -7,6 +7,7 @@
 //! interruption stops with every pixel at about the same count.
 
 use std::ops::Range;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
@@ -16,10 +17,11 @@ use rayon::prelude::*;
 use crate::film::{Film, PixelStats};
 use crate::image::metrics::REL_MSE_EPSILON;
 use crate::integrator::SurfacePoint;
+use crate::integrator::guide::{Guide, Record};
 use crate::integrator::path::{self, Counters};
 use crate::integrator::raster::{self, RasterSettings};
 use crate::math::rng::SampleRng;
-use crate::plan::Plan;
+use crate::plan::{DirectionPlan, Plan};
 use crate::scene::Scene;
 use crate::scene::desc::IntegratorKind;
 
@@ -147,13 +149,70 @@ pub enum Settings {
 }
 
 impl Settings {
-    /// The settings of the scene's integrator.
+    /// The settings of the scene's integrator (the plan; no guide trained yet).
     pub fn of(scene: &Scene) -> Settings {
         match scene.render.integrator {
             IntegratorKind::Path => Settings::Path(Plan::of(scene)),
             IntegratorKind::Raster => Settings::Raster(RasterSettings::of(scene)),
         }
     }
+
+    /// [`Settings::of`], with the guide trained where the plan asks for one
+    /// (integrator::guide): what a render and a replay of one of its samples use.
+    pub fn prepare(scene: &Scene) -> Settings {
+        let mut s = Settings::of(scene);
+        if let Settings::Path(plan) = &mut s
+            && let Some(spp) = plan.guide_training
+            && let Some(guide) = train_guide(scene, plan, spp)
+        {
+            plan.direction
+                .get_or_insert_with(|| DirectionPlan {
+                    bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
+                    lights: Vec::new(),
+                    footprints: Vec::new(),
+                    guide: None,
+                })
+                .guide = Some(Arc::new(guide));
+        }
+        s
+    }
+}
+
+/// The most samples the guide's training takes over the whole image: beyond it, one pixel
+/// of each k x k block trains, its rays jittered over the block.
+const TRAINING_BUDGET: u64 = 1 << 18;
+
+/// The guide learnt from `spp` samples per pixel (or per block of pixels) of random streams
+/// the render never uses (sample indices counted down from u64::MAX), the same for every
+/// shard; records are gathered per row of blocks and joined in row order.
+fn train_guide(scene: &Scene, plan: &Plan, spp: u32) -> Option<Guide> {
+    let (w, h) = (scene.render.width as usize, scene.render.height as usize);
+    let per_pixel = u64::from(spp);
+    let mut k = 1usize;
+    while ((w.div_ceil(k) * h.div_ceil(k)) as u64) * per_pixel > TRAINING_BUDGET {
+        k += 1;
+    }
+    let (bw, bh) = (w.div_ceil(k), h.div_ceil(k));
+    let rows: Vec<Vec<Record>> = (0..bh)
+        .into_par_iter()
+        .map(|by| {
+            let mut records = Vec::new();
+            let mut c = Counters::default();
+            for bx in 0..bw {
+                let (x, y) = (bx * k, by * k);
+                let pixel = (y * w + x) as u64;
+                for s in 0..per_pixel {
+                    let mut rng = SampleRng::new(scene.render.seed, pixel, u64::MAX - s);
+                    let (u, v) = (rng.f64() * k as f64, rng.f64() * k as f64);
+                    let (px, py) = ((x as f64 + u).min(w as f64), (y as f64 + v).min(h as f64));
+                    let ray = scene.camera.ray(px, py, w as u32, h as u32);
+                    path::radiance_training(scene, plan, ray, &mut rng, &mut c, &mut records);
+                }
+            }
+            records
+        })
+        .collect();
+    Guide::build(&rows.concat())
 }
 
 /// One sample of one pixel: the camera ray through a jittered point (the centre when the
@@ -246,7 +305,7 @@ fn render_in_pool(
 ) -> RenderResult {
     let start = Instant::now();
     let (w, h) = (scene.render.width as usize, scene.render.height as usize);
-    let settings = Settings::of(scene);
+    let settings = Settings::prepare(scene);
     let mut film = Film::new(w, h);
     let total = opts.samples.end.saturating_sub(opts.samples.start);
 

@@ -57,7 +57,7 @@ pub fn replay(scene: &Scene, x: usize, y: usize, sample: u64) -> Result<Replay, 
             "pixel {x},{y} is outside the {w}x{h} image (x in 0..{w}, y in 0..{h}, y = 0 the top row)"
         ));
     }
-    let settings = Settings::of(scene);
+    let settings = Settings::prepare(scene);
     let mut c = Counters::default();
     let radiance = sample_pixel(scene, &settings, x, y, sample, &mut c);
 

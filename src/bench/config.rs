@@ -6,8 +6,9 @@ use serde::Serialize;
 
 use crate::SceneDesc;
 use crate::scene::desc::{
-    DIRECTION_SAMPLING_CHOICES, LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
-    MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc, TRANSMITTANCE_CHOICES,
+    DIRECTION_SAMPLING_CHOICES, GUIDING_CHOICES, LINE_SAMPLING_CHOICES,
+    LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc,
+    TRANSMITTANCE_CHOICES,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -80,6 +81,7 @@ impl BenchConfig {
                 "lit_surface_sampling" => {
                     r.lit_surface_sampling = pick(k, v, LIT_SURFACE_SAMPLING_CHOICES)?
                 }
+                "guiding" => r.guiding = pick(k, v, GUIDING_CHOICES)?,
                 "medium_split" => r.medium_split = pick(k, v, MEDIUM_SPLIT_CHOICES)?,
                 "march_step" => {
                     let step: f64 = v
@@ -91,7 +93,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, medium_split or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split or march_step"
                 ),
             }
         }

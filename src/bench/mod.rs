@@ -16,6 +16,7 @@
 //! | `line_sampling` | `auto`, `uniform`, `solid_angle` |
 //! | `direction_sampling` | `auto`, `bsdf`, `mixture` |
 //! | `lit_surface_sampling` | `auto`, `off`, `on` |
+//! | `guiding` | `auto`, `off`, `on` |
 //! | `medium_split` | `auto`, `camera`, `none` |
 //! | `march_step` | metres, > 0 |
 //!

@@ -132,7 +132,7 @@ struct Variant {
 impl Variant {
     fn new(name: &str, d: &SceneDesc) -> Result<Variant> {
         let scene = Scene::build(d)?;
-        let settings = Settings::of(&scene);
+        let settings = Settings::prepare(&scene);
         Ok(Variant {
             name: name.into(),
             scene,

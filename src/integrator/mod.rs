@@ -3,6 +3,7 @@
 
 pub mod direction;
 pub mod footprint;
+pub mod guide;
 pub mod path;
 pub mod raster;
 pub mod surface;

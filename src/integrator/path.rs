@@ -39,6 +39,7 @@ use glam::{DVec3, Vec3};
 use super::SurfacePoint;
 use super::direction::Aims;
 use super::footprint;
+use super::guide::{self, Record};
 use crate::geometry::Ray;
 use crate::light::line::TowardRay;
 use crate::light::{Light, LineSampling};
@@ -217,6 +218,21 @@ pub fn radiance(
     Path::new(scene, plan, ray, rng, c, None).run()
 }
 
+/// [`radiance`], recording each continuation for the guide's training (integrator::guide):
+/// where it left from, its direction and the radiance it then brought, over its density.
+pub fn radiance_training(
+    scene: &Scene,
+    plan: &Plan,
+    ray: Ray,
+    rng: &mut SampleRng,
+    c: &mut Counters,
+    records: &mut Vec<Record>,
+) -> Vec3 {
+    let mut path = Path::new(scene, plan, ray, rng, c, None);
+    path.records = Some(records);
+    path.run()
+}
+
 /// [`radiance`], recording every step of the path in `trace`: the same random numbers in
 /// the same order, so the same value.
 pub fn radiance_traced(
@@ -269,6 +285,13 @@ struct Path<'a, 'r> {
     pending: Option<Fork>,
     /// A continuation whose weight waits for the first hit of its ray (footprints).
     deferred: Option<Deferred>,
+    /// The guide's distribution at the current vertex, if it learnt one there.
+    guide_cdf: Option<&'a [f32; guide::BINS]>,
+    /// Training the guide: the finished records, and the continuations of this branch
+    /// still gathering (vertex, direction, density, radiance so far, throughput after the
+    /// continuation's weight).
+    records: Option<&'r mut Vec<Record>>,
+    open: Vec<(Vec3, Vec3, f64, Vec3, Vec3)>,
     /// The product of the split's weights in beta (T or 1 - T; 1 without a split):
     /// Russian roulette divides it out, so that it does not undo the split.
     split_w: f32,
@@ -334,6 +357,9 @@ impl<'a, 'r> Path<'a, 'r> {
             aims: Aims::default(),
             pending: None,
             deferred: None,
+            guide_cdf: None,
+            records: None,
+            open: Vec::new(),
             split_w: 1.0,
         }
     }
@@ -377,6 +403,7 @@ impl<'a, 'r> Path<'a, 'r> {
                         Some(s) => self.surface_event(&s),
                     },
                     Next::End => {
+                        self.close_records();
                         let Some(f) = self.pending.take() else {
                             break 'segments;
                         };
@@ -733,6 +760,7 @@ impl<'a, 'r> Path<'a, 'r> {
     #[inline(always)]
     fn aim_from(&mut self, c: Vec3, normal: Option<Vec3>) -> Option<&'a DirectionPlan> {
         self.aims.clear();
+        self.guide_cdf = None;
         let dp = self.plan.direction.as_ref()?;
         let lights = &self.scene.lights;
         self.aims.at(
@@ -740,21 +768,29 @@ impl<'a, 'r> Path<'a, 'r> {
             normal.map(Vec3::as_dvec3),
             dp.lights.iter().map(|&i| &lights[i]),
         );
-        (!self.aims.is_empty() || !dp.footprints.is_empty()).then_some(dp)
+        self.guide_cdf = dp.guide.as_deref().and_then(|g| g.at(c));
+        (!self.aims.is_empty() || !dp.footprints.is_empty() || self.guide_cdf.is_some())
+            .then_some(dp)
     }
 
-    /// The mixture's fractions at this vertex (aims set): the BSDF's or phase function's,
-    /// the light-aimed techniques', the footprints'. Where there are both aims and
-    /// footprints they share what the BSDF leaves.
+    /// The mixture's fractions at this vertex (aims and guide set): the BSDF's or phase
+    /// function's, the light-aimed techniques', the footprints', the guide's. The
+    /// techniques present here share what the BSDF leaves equally.
     #[inline(always)]
-    fn fractions(&self, dp: &DirectionPlan) -> (f64, f64, f64) {
-        let alpha = dp.bsdf_fraction;
-        match (self.aims.is_empty(), dp.footprints.is_empty()) {
-            (false, true) => (alpha, 1.0 - alpha, 0.0),
-            (true, false) => (alpha, 0.0, 1.0 - alpha),
-            (false, false) => (alpha, 0.5 * (1.0 - alpha), 0.5 * (1.0 - alpha)),
-            (true, true) => (1.0, 0.0, 0.0),
+    fn fractions(&self, dp: &DirectionPlan) -> (f64, f64, f64, f64) {
+        let present = [
+            !self.aims.is_empty(),
+            !dp.footprints.is_empty(),
+            self.guide_cdf.is_some(),
+        ];
+        let n = present.iter().filter(|&&p| p).count();
+        if n == 0 {
+            return (1.0, 0.0, 0.0, 0.0);
         }
+        let alpha = dp.bsdf_fraction;
+        let share = (1.0 - alpha) / n as f64;
+        let f = |p: bool| if p { share } else { 0.0 };
+        (alpha, f(present[0]), f(present[1]), f(present[2]))
     }
 
     /// A direction from the footprints at x: a footprint by share (`u_pick`), a direction
@@ -807,6 +843,42 @@ impl<'a, 'r> Path<'a, 'r> {
         sum
     }
 
+    /// Training the guide: a continuation from x towards w drawn with density pdf, its
+    /// weight applied (before Russian roulette, which divides the throughput by its own
+    /// probability: the estimate stays unbiased).
+    #[inline(always)]
+    fn record_continuation(&mut self, x: Vec3, w: Vec3, pdf: f64) {
+        if self.records.is_some() {
+            self.open.push((x, w, pdf, self.l, self.beta));
+        }
+    }
+
+    /// Training the guide: the branch ended, so each of its continuations has gathered all
+    /// it will: the radiance it brought is the radiance gathered since, over the throughput
+    /// after its weight (the mean over the channels the throughput carries).
+    fn close_records(&mut self) {
+        let Some(out) = self.records.as_deref_mut() else {
+            return;
+        };
+        for (x, w, pdf, l0, beta) in self.open.drain(..) {
+            let dl = self.l - l0;
+            let (mut sum, mut n) = (0.0f32, 0u32);
+            for k in 0..3 {
+                if beta[k] > 0.0 {
+                    sum += dl[k] / beta[k];
+                    n += 1;
+                }
+            }
+            if n > 0 && pdf > 0.0 && pdf.is_finite() {
+                out.push(Record {
+                    x,
+                    w,
+                    value: (f64::from(sum / n as f32) / pdf) as f32,
+                });
+            }
+        }
+    }
+
     /// Applies a deferred continuation's weight now that its ray found `sp` (or nothing):
     /// fails a footprint's sample whose ray hit something other than the drawn point, adds
     /// the footprints' density to p_mix, sets the previous vertex's pdf, plays Russian
@@ -836,6 +908,7 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(ns) => Prev::Surface(p_mix, ns),
             None => Prev::Medium(p_mix),
         };
+        self.record_continuation(d.x, self.ray.d, p_mix);
         self.note(|| format!("continuation weighed at its hit: footprints {p_f}, p_mix {p_mix}"));
         if self.beta.max_element() <= 0.0 {
             return false;
@@ -843,21 +916,26 @@ impl<'a, 'r> Path<'a, 'r> {
         matches!(self.roulette(), Next::Trace)
     }
 
-    /// The density of a continuation that mixes (`mixing`, with the aims at this vertex)
-    /// the BSDF's or phase function's own density `p_own` with the light-aimed ones; `p_own`
-    /// alone without a mixture.
+    /// The density of a continuation that mixes (`mixing`, with the aims and the guide at
+    /// this vertex) the BSDF's or phase function's own density `p_own` with the light-aimed
+    /// ones and the guide's (not the footprints': see `footprint_term`); `p_own` alone
+    /// without a mixture.
     #[inline(always)]
     fn mixture_pdf(&self, mixing: Option<&DirectionPlan>, p_own: f64, wi: DVec3) -> f64 {
         match mixing {
             None => p_own,
             Some(dp) => {
-                let (own, aims, _) = self.fractions(dp);
+                let (own, aims, _, guided) = self.fractions(dp);
                 let p_aims = if aims > 0.0 {
                     aims * self.aims.pdf(wi)
                 } else {
                     0.0
                 };
-                own * p_own + p_aims
+                let p_guide = match self.guide_cdf {
+                    Some(cdf) if guided > 0.0 => guided * f64::from(guide::pdf(cdf, wi.as_vec3())),
+                    _ => 0.0,
+                };
+                own * p_own + p_aims + p_guide
             }
         }
     }
@@ -868,7 +946,7 @@ impl<'a, 'r> Path<'a, 'r> {
     fn footprint_term(&mut self, mixing: Option<&DirectionPlan>, x: Vec3, q: Vec3, n: Vec3) -> f64 {
         match mixing {
             Some(dp) if !dp.footprints.is_empty() => {
-                let (_, _, frac) = self.fractions(dp);
+                let (_, _, frac, _) = self.fractions(dp);
                 frac * self.footprint_pdf(dp, x, q, n, None)
             }
             _ => 0.0,
@@ -892,15 +970,19 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let (own, aims, foot) = self.fractions(dp);
+                let (own, aims, foot, guided) = self.fractions(dp);
                 let mut drawn = None;
                 let wi = if u_pick < own {
                     phase::hg_sample(d, g, u[0], u[1]).0
-                } else if u_pick < own + aims || foot == 0.0 {
+                } else if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
                     let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
                         return Next::End;
                     };
                     wi
+                } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
+                    let cdf = self.guide_cdf.expect("a guided fraction has a cell");
+                    let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
+                    guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32).as_dvec3()
                 } else {
                     let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
                     else {
@@ -940,6 +1022,7 @@ impl<'a, 'r> Path<'a, 'r> {
         self.ray = Ray::new(p, wi.as_vec3());
         self.prev = Prev::Medium(pdf);
         self.prev_p = p;
+        self.record_continuation(p, self.ray.d, pdf);
         let nd = self.ray.d;
         self.note(|| format!("continuation: ray d={nd}"));
         if self.beta.max_element() <= 0.0 {
@@ -1206,7 +1289,7 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let (own, aims, foot) = self.fractions(dp);
+                let (own, aims, foot, guided) = self.fractions(dp);
                 let wi = if u_pick < own {
                     let u_lobe = (u_pick / own) as f32;
                     let u_dir = [u[0] as f32, u[1] as f32];
@@ -1215,11 +1298,15 @@ impl<'a, 'r> Path<'a, 'r> {
                         return Next::End;
                     };
                     bs.wi
-                } else if u_pick < own + aims || foot == 0.0 {
+                } else if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
                     let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
                         return Next::End;
                     };
                     wi.as_vec3()
+                } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
+                    let cdf = self.guide_cdf.expect("a guided fraction has a cell");
+                    let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
+                    guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32)
                 } else {
                     let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
                     else {
@@ -1270,6 +1357,7 @@ impl<'a, 'r> Path<'a, 'r> {
         self.prev = Prev::Surface(pdf, sp.ns);
         self.prev_p = sp.p;
         self.ray = sp.spawn(wi);
+        self.record_continuation(sp.p, wi, pdf);
         let (o, d) = (self.ray.o, self.ray.d);
         self.note(|| format!("continuation (pdf {pdf}): ray o={o} d={d}"));
         if self.beta.max_element() <= 0.0 {

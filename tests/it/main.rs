@@ -13,6 +13,7 @@ mod diagnose;
 mod directions;
 mod footprints;
 mod gltf;
+mod guiding;
 mod interrupt;
 mod media;
 mod pbr;

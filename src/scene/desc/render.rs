@@ -58,6 +58,15 @@ pub enum LitSurfaceSamplingChoice {
     On,
 }
 
+/// Whether continuations are also drawn from directions learnt before the render
+/// (integrator::guide).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GuidingChoice {
+    Auto,
+    Off,
+    On,
+}
+
 /// How a ray segment through a scattering medium chooses between its collision and what
 /// lies beyond it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -108,6 +117,13 @@ pub const LIT_SURFACE_SAMPLING_CHOICES: &[(&str, LitSurfaceSamplingChoice)] = &[
     ("on", LitSurfaceSamplingChoice::On),
 ];
 
+/// The words of `guiding` and what they mean.
+pub const GUIDING_CHOICES: &[(&str, GuidingChoice)] = &[
+    ("auto", GuidingChoice::Auto),
+    ("off", GuidingChoice::Off),
+    ("on", GuidingChoice::On),
+];
+
 /// The words of `medium_split` and what they mean.
 pub const MEDIUM_SPLIT_CHOICES: &[(&str, MediumSplitChoice)] = &[
     ("auto", MediumSplitChoice::Auto),
@@ -144,6 +160,7 @@ pub struct RenderDesc {
     pub line_sampling: LineSamplingChoice,
     pub direction_sampling: DirectionSamplingChoice,
     pub lit_surface_sampling: LitSurfaceSamplingChoice,
+    pub guiding: GuidingChoice,
     pub medium_split: MediumSplitChoice,
 }
 
@@ -162,6 +179,7 @@ impl Default for RenderDesc {
             line_sampling: LineSamplingChoice::Auto,
             direction_sampling: DirectionSamplingChoice::Auto,
             lit_surface_sampling: LitSurfaceSamplingChoice::Auto,
+            guiding: GuidingChoice::Auto,
             medium_split: MediumSplitChoice::Auto,
         }
     }
@@ -180,6 +198,7 @@ const RENDER_KEYS: &[&str] = &[
     "line_sampling",
     "direction_sampling",
     "lit_surface_sampling",
+    "guiding",
     "medium_split",
 ];
 
@@ -217,6 +236,7 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             d.lit_surface_sampling,
             LIT_SURFACE_SAMPLING_CHOICES,
         )?,
+        guiding: t.choice("guiding", d.guiding, GUIDING_CHOICES)?,
         medium_split: t.choice("medium_split", d.medium_split, MEDIUM_SPLIT_CHOICES)?,
     };
     t.finish(RENDER_KEYS)?;
