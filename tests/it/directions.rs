@@ -28,28 +28,6 @@ fn load(name: &str) -> SceneDesc {
     SceneDesc::load(&root.join("scenes").join(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Per block (and for the whole image): the mean of channel 0 and the variance of that
-/// mean, from the film's per-pixel variance of the mean.
-fn blocks(r: &verity::render::RenderResult, nb: usize) -> Vec<(f64, f64)> {
-    let (w, h) = (r.film.width, r.film.height);
-    let mut out = vec![(0.0, 0.0); nb * nb + 1];
-    let mut counts = vec![0usize; nb * nb + 1];
-    for (i, p) in r.film.pixels.iter().enumerate() {
-        let (x, y) = (i % w, i / w);
-        let b = (y * nb / h) * nb + x * nb / w;
-        for k in [b, nb * nb] {
-            out[k].0 += p.mean[0];
-            out[k].1 += p.var_of_mean()[0];
-            counts[k] += 1;
-        }
-    }
-    for (o, &n) in out.iter_mut().zip(&counts) {
-        let n = n as f64;
-        *o = (o.0 / n, o.1 / (n * n));
-    }
-    out
-}
-
 /// Renders a scene with the given `[render]` estimator keys.
 fn render_with(
     desc: &SceneDesc,
@@ -87,7 +65,7 @@ fn mixture_and_split_render_the_v01_image() {
     let mut failures = Vec::new();
     for &(name, size, spp_old, spp_new) in cases {
         let desc = load(name);
-        let old = blocks(
+        let old = common::blocks(
             &render_with(&desc, size, spp_old, 11, "bsdf", "none", "off"),
             nb,
         );
@@ -97,7 +75,7 @@ fn mixture_and_split_render_the_v01_image() {
             ("mixture", "none", "auto"),
             ("bsdf", "camera", "auto"),
         ] {
-            let new = blocks(
+            let new = common::blocks(
                 &render_with(&desc, size, spp_new, 12, direction, split, lit),
                 nb,
             );

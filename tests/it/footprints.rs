@@ -211,28 +211,6 @@ fn the_sampler_follows_its_density_in_a_room_with_occluders() {
     }
 }
 
-/// Per block (and for the whole image): the mean of channel 0 and the variance of that
-/// mean.
-fn blocks(r: &verity::render::RenderResult, nb: usize) -> Vec<(f64, f64)> {
-    let (w, h) = (r.film.width, r.film.height);
-    let mut out = vec![(0.0, 0.0); nb * nb + 1];
-    let mut counts = vec![0usize; nb * nb + 1];
-    for (i, p) in r.film.pixels.iter().enumerate() {
-        let (x, y) = (i % w, i / w);
-        let b = (y * nb / h) * nb + x * nb / w;
-        for k in [b, nb * nb] {
-            out[k].0 += p.mean[0];
-            out[k].1 += p.var_of_mean()[0];
-            counts[k] += 1;
-        }
-    }
-    for (o, &n) in out.iter_mut().zip(&counts) {
-        let n = n as f64;
-        *o = (o.0 / n, o.1 / (n * n));
-    }
-    out
-}
-
 #[test]
 fn footprints_on_render_the_image_of_footprints_off() {
     let fog = "[medium]\ndensity = 0.3\nalbedo = 0.8\ng = 0.3\n";
@@ -262,7 +240,7 @@ fn footprints_on_render_the_image_of_footprints_off() {
             let plan = Plan::of(&scene);
             let n_fp = plan.direction.as_ref().map_or(0, |dp| dp.footprints.len());
             assert_eq!(n_fp > 0, mode == "on", "{label} {mode}: {plan}");
-            blocks(&common::run(&scene, None), nb)
+            common::blocks(&common::run(&scene, None), nb)
         };
         let off = render("off", 512, 21);
         let on = render("on", 512, 22);

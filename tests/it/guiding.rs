@@ -68,28 +68,6 @@ fn with_guiding(text: &str, mode: &str, spp: u32, seed: u64) -> verity::Scene {
     verity::Scene::build(&d).unwrap()
 }
 
-/// Per block (and for the whole image): the mean of channel 0 and the variance of that
-/// mean.
-fn blocks(r: &verity::render::RenderResult, nb: usize) -> Vec<(f64, f64)> {
-    let (w, h) = (r.film.width, r.film.height);
-    let mut out = vec![(0.0, 0.0); nb * nb + 1];
-    let mut counts = vec![0usize; nb * nb + 1];
-    for (i, p) in r.film.pixels.iter().enumerate() {
-        let (x, y) = (i % w, i / w);
-        let b = (y * nb / h) * nb + x * nb / w;
-        for k in [b, nb * nb] {
-            out[k].0 += p.mean[0];
-            out[k].1 += p.var_of_mean()[0];
-            counts[k] += 1;
-        }
-    }
-    for (o, &n) in out.iter_mut().zip(&counts) {
-        let n = n as f64;
-        *o = (o.0 / n, o.1 / (n * n));
-    }
-    out
-}
-
 #[test]
 fn guided_renders_equal_unguided_ones() {
     let showcase = {
@@ -123,8 +101,8 @@ fn guided_renders_equal_unguided_ones() {
                 .is_some(),
             "{label}: the training learnt nothing"
         );
-        let on = blocks(&common::run(&guided, None), nb);
-        let off = blocks(&common::run(&with_guiding(text, "off", spp, 32), None), nb);
+        let on = common::blocks(&common::run(&guided, None), nb);
+        let off = common::blocks(&common::run(&with_guiding(text, "off", spp, 32), None), nb);
         for (k, (a, b)) in off.iter().zip(&on).enumerate() {
             let z = (b.0 - a.0) / (a.1 + b.1).sqrt();
             // 17 values per scene, 3 scenes: 4.5 sigma is a one-in-3000 event for all.

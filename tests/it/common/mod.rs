@@ -207,3 +207,25 @@ pub fn z_rays(
     }
     (max_z, if n > 0 { sum_z / n as f64 } else { 0.0 }, n)
 }
+
+/// Per block of an nb x nb grid (and last, for the whole image): the mean of channel 0 and
+/// the variance of that mean, from the film's per-pixel variance of the mean.
+pub fn blocks(r: &RenderResult, nb: usize) -> Vec<(f64, f64)> {
+    let (w, h) = (r.film.width, r.film.height);
+    let mut out = vec![(0.0, 0.0); nb * nb + 1];
+    let mut counts = vec![0usize; nb * nb + 1];
+    for (i, p) in r.film.pixels.iter().enumerate() {
+        let (x, y) = (i % w, i / w);
+        let b = (y * nb / h) * nb + x * nb / w;
+        for k in [b, nb * nb] {
+            out[k].0 += p.mean[0];
+            out[k].1 += p.var_of_mean()[0];
+            counts[k] += 1;
+        }
+    }
+    for (o, &n) in out.iter_mut().zip(&counts) {
+        let n = n as f64;
+        *o = (o.0 / n, o.1 / (n * n));
+    }
+    out
+}
