@@ -18,9 +18,11 @@
 //!   [`BINS`] equal-area bins of the sphere (the equal-area octahedral map of Clarberg
 //!   2008), each bin weighted by the sum of (luminance / density) of its records, mixed
 //!   with a uniform floor of [`UNIFORM_FLOOR`].
-//! - Sampling: a bin by the cell's distribution, a point uniform in the bin's square,
-//!   mapped to the sphere: the density is the bin's probability times BINS / (4 pi),
-//!   uniform in solid angle within the bin (the map preserves area).
+//! - Sampling: at a surface, the cell's distribution times the cosine about the normal
+//!   at each bin's centre, plus a floor, renormalised (in a medium the cell's own): a bin
+//!   by that, a point uniform in the bin's square, mapped to
+//!   the sphere. The density is the bin's probability times BINS / (4 pi), uniform in
+//!   solid angle within the bin (the map preserves area).
 //!
 //! The guide is one more technique of the one-sample mixture (integrator::path): the
 //! estimator stays unbiased whatever the guide learnt, a poor guide only costs variance.
@@ -195,6 +197,38 @@ fn distribution(rs: &[Record]) -> Option<Box<[f32; BINS]>> {
     Some(Box::new(cdf))
 }
 
+/// The unit direction at the centre of each bin.
+fn centres() -> &'static [Vec3; BINS] {
+    static CENTRES: std::sync::OnceLock<[Vec3; BINS]> = std::sync::OnceLock::new();
+    CENTRES.get_or_init(|| {
+        std::array::from_fn(|b| {
+            let (i, j) = (b % RES, b / RES);
+            square_to_sphere([(i as f32 + 0.5) / RES as f32, (j as f32 + 0.5) / RES as f32])
+        })
+    })
+}
+
+/// A cell's distribution times a weight per bin, the weight of the bin's centre direction
+/// (the cosine about a surface's normal): the
+/// piecewise-constant product, as a cumulative distribution in `out`. False (and `out`
+/// unusable) when the product vanishes.
+#[inline]
+pub fn product(cdf: &[f32; BINS], weight: impl Fn(Vec3) -> f32, out: &mut [f32; BINS]) -> bool {
+    let mut acc = 0.0f32;
+    for (b, (o, c)) in out.iter_mut().zip(centres()).enumerate() {
+        acc += bin_probability(cdf, b) * weight(*c).max(0.0);
+        *o = acc;
+    }
+    if !(acc > 0.0 && acc.is_finite()) {
+        return false;
+    }
+    for o in out.iter_mut() {
+        *o /= acc;
+    }
+    out[BINS - 1] = 1.0;
+    true
+}
+
 /// The probability of bin b in a cumulative distribution.
 #[inline]
 fn bin_probability(cdf: &[f32; BINS], b: usize) -> f32 {
@@ -304,6 +338,33 @@ mod tests {
         let e = n as f64 / BINS as f64;
         let chi2: f64 = counts.iter().map(|&c| (c as f64 - e).powi(2) / e).sum();
         assert!(chi2 < 111.0, "chi2 {chi2}");
+    }
+
+    /// The product with a cosine: its bins' probabilities are the cell's times the weight
+    /// at their centres, renormalised, and its density integrates to 1.
+    #[test]
+    fn the_product_with_a_cosine_reweights_the_bins_and_stays_normalised() {
+        let mut cdf = [0.0f32; BINS];
+        for (b, c) in cdf.iter_mut().enumerate() {
+            *c = (b + 1) as f32 / BINS as f32;
+        }
+        let n = Vec3::new(0.3, 0.9, -0.2).normalize();
+        let weight = |w: Vec3| w.dot(n).max(0.0) + 0.05;
+        let mut out = [0.0f32; BINS];
+        assert!(product(&cdf, weight, &mut out));
+        let total: f32 = centres().iter().map(|&c| weight(c)).sum();
+        for (b, &c) in centres().iter().enumerate() {
+            let expect = weight(c) / total;
+            assert!((bin_probability(&out, b) - expect).abs() < 1e-5, "bin {b}");
+        }
+        let mut r = SampleRng::new(2, 4, 6);
+        let m = 200_000;
+        let mean: f64 = (0..m)
+            .map(|_| f64::from(pdf(&out, uniform_sphere(&mut r))) * 4.0 * std::f64::consts::PI)
+            .sum::<f64>()
+            / m as f64;
+        assert!((mean - 1.0).abs() < 0.02, "{mean}");
+        assert!(!product(&cdf, |_| 0.0, &mut out));
     }
 
     /// A learnt distribution: its density integrates to 1 over the sphere (Monte Carlo with

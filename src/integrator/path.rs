@@ -286,7 +286,7 @@ struct Path<'a, 'r> {
     /// A continuation whose weight waits for the first hit of its ray (footprints).
     deferred: Option<Deferred>,
     /// The guide's distribution at the current vertex, if it learnt one there.
-    guide_cdf: Option<&'a [f32; guide::BINS]>,
+    guide_cdf: Option<[f32; guide::BINS]>,
     /// Training the guide: the finished records, and the continuations of this branch
     /// still gathering (vertex, direction, density, radiance so far, throughput after the
     /// continuation's weight).
@@ -768,7 +768,18 @@ impl<'a, 'r> Path<'a, 'r> {
             normal.map(Vec3::as_dvec3),
             dp.lights.iter().map(|&i| &lights[i]),
         );
-        self.guide_cdf = dp.guide.as_deref().and_then(|g| g.at(c));
+        // At a surface, the cell's distribution times the cosine about the normal at the
+        // bins' centres (a floor of a twentieth keeps every bin of the cell possible); in a
+        // medium the cell's own (the phase function is mild next to the cell's lobes, and
+        // 64 evaluations of it per vertex cost more than they saved).
+        if let Some(cell) = dp.guide.as_deref().and_then(|g| g.at(c)) {
+            let mut local = *cell;
+            let ok = match normal {
+                Some(n) => guide::product(cell, |w| w.dot(n).max(0.0) + 0.05, &mut local),
+                None => true,
+            };
+            self.guide_cdf = ok.then_some(local);
+        }
         (!self.aims.is_empty() || !dp.footprints.is_empty() || self.guide_cdf.is_some())
             .then_some(dp)
     }
@@ -931,7 +942,7 @@ impl<'a, 'r> Path<'a, 'r> {
                 } else {
                     0.0
                 };
-                let p_guide = match self.guide_cdf {
+                let p_guide = match &self.guide_cdf {
                     Some(cdf) if guided > 0.0 => guided * f64::from(guide::pdf(cdf, wi.as_vec3())),
                     _ => 0.0,
                 };
@@ -980,7 +991,10 @@ impl<'a, 'r> Path<'a, 'r> {
                     };
                     wi
                 } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
-                    let cdf = self.guide_cdf.expect("a guided fraction has a cell");
+                    let cdf = self
+                        .guide_cdf
+                        .as_ref()
+                        .expect("a guided fraction has a cell");
                     let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
                     guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32).as_dvec3()
                 } else {
@@ -1304,7 +1318,10 @@ impl<'a, 'r> Path<'a, 'r> {
                     };
                     wi.as_vec3()
                 } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
-                    let cdf = self.guide_cdf.expect("a guided fraction has a cell");
+                    let cdf = self
+                        .guide_cdf
+                        .as_ref()
+                        .expect("a guided fraction has a cell");
                     let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
                     guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32)
                 } else {
