@@ -176,6 +176,10 @@ struct RenderArgs {
     /// lies beyond it (overrides [render] medium_split): auto, camera, none.
     #[arg(long, value_name = "NAME")]
     medium_split: Option<String>,
+    /// Equiangular samples towards the emitting surfaces along segments through a
+    /// scattering medium (overrides [render] emitter_equiangular): auto, on, off.
+    #[arg(long, value_name = "NAME")]
+    emitter_equiangular: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -247,8 +251,8 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 /// The estimator flags, which override the [render] keys of the same names.
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
-        DIRECTION_SAMPLING_CHOICES, LINE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-        MEDIUM_SPLIT_CHOICES, TRANSMITTANCE_CHOICES, pick,
+        DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, LINE_SAMPLING_CHOICES,
+        MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, TRANSMITTANCE_CHOICES, pick,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -270,6 +274,11 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     if let Some(m) = &a.medium_split {
         desc.render.medium_split =
             pick("--medium-split", m, MEDIUM_SPLIT_CHOICES).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(e) = &a.emitter_equiangular {
+        desc.render.emitter_equiangular =
+            pick("--emitter-equiangular", e, EMITTER_EQUIANGULAR_CHOICES)
+                .map_err(anyhow::Error::msg)?;
     }
     if let Some(step) = a.march_step {
         if !(step > 0.0 && step.is_finite()) {

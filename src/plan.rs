@@ -8,8 +8,8 @@ use crate::light::LineSampling;
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, LineSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
-    TransmittanceChoice,
+    DirectionSamplingChoice, EmitterEquiangularChoice, LineSamplingChoice, MediumSamplingChoice,
+    MediumSplitChoice, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -83,6 +83,10 @@ pub struct Plan {
     pub has_surfaces: bool,
     /// None: no surface emits, no emission code runs. Otherwise how emitters are gathered.
     pub emitters: Option<EmitterSampling>,
+    /// Equiangular samples towards the emitting triangles on every segment through the
+    /// scattering medium (`emitter_equiangular`), weighted by the power heuristic against
+    /// the collision's next-event estimation of them and the continuation that hits them.
+    pub emitter_equiangular: bool,
     /// Human-readable lines: what was chosen and what is skipped.
     pub notes: Vec<String>,
 }
@@ -211,6 +215,8 @@ impl Plan {
             }
         };
         let direction = direction_plan(scene, &lights, medium.as_ref(), &mut notes);
+        let emitter_equiangular =
+            emitter_equiangular_plan(scene, emitters, medium.as_ref(), &mut notes);
         Plan {
             max_depth: r.max_depth,
             direction,
@@ -221,9 +227,55 @@ impl Plan {
             has_environment,
             has_surfaces,
             emitters,
+            emitter_equiangular,
             notes,
         }
     }
+}
+
+/// Where the emitters' equiangular technique runs: never without emitting triangles or a
+/// scattering medium; with `"auto"`, where an emitting triangle is inside or near the
+/// medium (its bounds grown by a tenth of their diagonal; an unbounded medium holds every
+/// emitter).
+fn emitter_equiangular_plan(
+    scene: &Scene,
+    emitters: Option<EmitterSampling>,
+    medium: Option<&MediumPlan>,
+    notes: &mut Vec<String>,
+) -> bool {
+    let choice = scene.render.emitter_equiangular;
+    if emitters.is_none() || scene.emitters.is_empty() || choice == EmitterEquiangularChoice::Off {
+        return false;
+    }
+    let Some(vol) = scene
+        .volume
+        .as_ref()
+        .filter(|_| medium.is_some_and(|m| m.scatters))
+    else {
+        return false;
+    };
+    if choice == EmitterEquiangularChoice::On {
+        return true;
+    }
+    let near = match vol.bounds() {
+        None => true,
+        Some((lo, hi)) => {
+            let margin = 0.1 * (hi - lo).length();
+            let (lo, hi) = (lo - margin, hi + margin);
+            scene.emitters.triangles.iter().any(|t| {
+                let (a, b, c) = (
+                    t.p0.as_dvec3(),
+                    (t.p0 + t.e1).as_dvec3(),
+                    (t.p0 + t.e2).as_dvec3(),
+                );
+                a.min(b).min(c).cmple(hi).all() && a.max(b).max(c).cmpge(lo).all()
+            })
+        }
+    };
+    if !near {
+        notes.push("no emitting surface inside or near the medium: no equiangular samples towards emitters".into());
+    }
+    near
 }
 
 /// The box holding everything a light can light: the surfaces, and the medium (its bounds,
@@ -374,7 +426,15 @@ impl fmt::Display for Plan {
             self.line_sampling
         )?;
         if let Some(e) = self.emitters {
-            writeln!(f, "  emitting surfaces: {e:?}")?;
+            writeln!(
+                f,
+                "  emitting surfaces: {e:?}{}",
+                if self.emitter_equiangular {
+                    ", and equiangular samples towards them on segments through the medium"
+                } else {
+                    ""
+                }
+            )?;
         }
         match &self.medium {
             Some(m) => writeln!(

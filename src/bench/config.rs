@@ -6,8 +6,8 @@ use serde::Serialize;
 
 use crate::SceneDesc;
 use crate::scene::desc::{
-    DirectionSamplingChoice, LineSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
-    RenderDesc, TransmittanceChoice,
+    DirectionSamplingChoice, EMITTER_EQUIANGULAR_CHOICES, LineSamplingChoice, MediumSamplingChoice,
+    MediumSplitChoice, RenderDesc, TransmittanceChoice,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -129,6 +129,9 @@ impl BenchConfig {
                         ],
                     )?
                 }
+                "emitter_equiangular" => {
+                    r.emitter_equiangular = pick(k, v, EMITTER_EQUIANGULAR_CHOICES)?
+                }
                 "march_step" => {
                     let step: f64 = v
                         .parse()
@@ -139,7 +142,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, medium_split or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, medium_split, emitter_equiangular or march_step"
                 ),
             }
         }

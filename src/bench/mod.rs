@@ -16,6 +16,7 @@
 //! | `line_sampling` | `auto`, `uniform`, `solid_angle` |
 //! | `direction_sampling` | `auto`, `bsdf`, `mixture` |
 //! | `medium_split` | `auto`, `camera`, `none` |
+//! | `emitter_equiangular` | `auto`, `on`, `off` |
 //! | `march_step` | metres, > 0 |
 //!
 //! | output (in `-o DIR`) | what |

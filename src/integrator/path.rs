@@ -9,6 +9,11 @@
 //!   the distance sampled jointly) and/or at the free-flight collision, as the plan says
 //!   (`DistanceSampling`), with power-heuristic weights wherever both techniques can
 //!   produce the same point.
+//! - `segment_emitters` (emitters in fog, `emitter_equiangular`): on each such segment one
+//!   point on the emitting triangles and an equiangular distance towards it, weighted by
+//!   the power heuristic against the two other techniques that give the same (collision,
+//!   emitter point): the collision's next-event estimation and its continuation hitting
+//!   the emitter; their weights include it in turn.
 //! - `through_medium`: the segment's collision. Free flight chooses between a collision
 //!   (throughput times albedo) and what lies beyond; with `medium_split` the camera
 //!   segment follows both (weights 1 - T and T), a segment with nothing beyond forces its
@@ -35,6 +40,7 @@ use glam::{DVec3, Vec3};
 use super::SurfacePoint;
 use super::direction::Aims;
 use crate::geometry::Ray;
+use crate::light::emitters::emitted;
 use crate::light::line::TowardRay;
 use crate::light::{Light, LineSampling};
 use crate::math::frame::Frame;
@@ -64,6 +70,24 @@ fn power_heuristic(a: f64, b: f64) -> f64 {
     }
 }
 
+/// The power heuristic's weight of technique a among a, b and c (densities in one measure;
+/// 0 for a technique that cannot produce the sample).
+#[inline]
+fn power_heuristic3(a: f64, b: f64, c: f64) -> f64 {
+    let (a2, b2, c2) = (a * a, b * b, c * c);
+    if a2.is_infinite() {
+        // A density that is +inf (a direction exactly at a light) shares the weight with
+        // the other infinite ones.
+        1.0 / (1.0 + f64::from(u8::from(b2.is_infinite()) + u8::from(c2.is_infinite())))
+    } else if b2.is_infinite() || c2.is_infinite() {
+        0.0
+    } else if a2 + b2 + c2 > 0.0 {
+        a2 / (a2 + b2 + c2)
+    } else {
+        0.0
+    }
+}
+
 /// Where the last ray came from, for MIS on the environment it may reach.
 #[derive(Clone, Copy)]
 enum Prev {
@@ -88,6 +112,62 @@ struct EqSetup {
     aim_pdf: f64,
     /// A line light's points for this segment (jointly with t: see light::line).
     line: Option<TowardRay>,
+}
+
+/// A segment through the medium on which the emitters' equiangular technique sampled: the
+/// ray and its part in the medium, kept for that technique's pdf at a collision on it and
+/// at an emitter the collision's continuation hits.
+#[derive(Clone, Copy)]
+struct EmitterSegment {
+    o: DVec3,
+    d: DVec3,
+    t0: f64,
+    t1: f64,
+}
+
+/// A collision on an [`EmitterSegment`]: its distance and free flight's density there.
+#[derive(Clone, Copy)]
+struct EmitterCollision {
+    seg: EmitterSegment,
+    t: f64,
+    p_ff: f64,
+}
+
+impl EmitterSegment {
+    /// The part of the segment the equiangular technique samples towards the emitter point
+    /// y (front normal n): in front of a one-sided emitter's plane, and an infinite
+    /// segment cut far beyond y (free flight covers the rest, with weight 1 there).
+    #[inline]
+    fn interval(&self, y: DVec3, n: DVec3, two_sided: bool) -> Option<(f64, f64)> {
+        let (mut t0, mut t1) = (self.t0, self.t1);
+        if !two_sided {
+            // n . (o + t d - y) > 0
+            let (a, b) = (n.dot(self.o - y), n.dot(self.d));
+            if b == 0.0 {
+                if !(a > 0.0) {
+                    return None;
+                }
+            } else if b > 0.0 {
+                t0 = t0.max(-a / b);
+            } else {
+                t1 = t1.min(-a / b);
+            }
+        }
+        if !t1.is_finite() {
+            let v = y - self.o;
+            t1 = v.dot(self.d).max(t0) + 1e3 * v.length().max(1.0);
+        }
+        (t1 > t0).then_some((t0, t1))
+    }
+
+    /// The density per unit t with which the technique picks t, given the emitter point y.
+    #[inline]
+    fn pdf(&self, y: DVec3, n: DVec3, two_sided: bool, t: f64) -> f64 {
+        match self.interval(y, n, two_sided) {
+            Some((t0, t1)) => equiangular::pdf(self.o, self.d, t0, t1, y, t),
+            None => 0.0,
+        }
+    }
 }
 
 /// The per-light pdf a segment's equiangular technique has for a point t (given its aim).
@@ -257,6 +337,11 @@ struct Path<'a, 'r> {
     /// The equiangular set-up of each light on the current segment (for MIS at a
     /// collision on it).
     eq: Vec<Option<EqSetup>>,
+    /// The emitters' equiangular technique on the current segment (None where it did not
+    /// sample), and at the last collision (for the MIS of the collision's next-event
+    /// estimation and of an emitter its continuation hits).
+    emitter_seg: Option<EmitterSegment>,
+    emitter_coll: Option<EmitterCollision>,
     /// The light-aimed techniques of the direction mixture at the current vertex (empty:
     /// the BSDF or phase function alone).
     aims: Aims,
@@ -305,6 +390,8 @@ impl<'a, 'r> Path<'a, 'r> {
             prev_p: Vec3::ZERO,
             events: 0,
             eq: Vec::new(),
+            emitter_seg: None,
+            emitter_coll: None,
             aims: Aims::default(),
             pending: None,
             split_w: 1.0,
@@ -419,6 +506,7 @@ impl<'a, 'r> Path<'a, 'r> {
             };
         }
         self.segment_inscatter(vol, t_far);
+        self.segment_emitters(vol, t_far);
         if vol.plan.split {
             if !self.collision_can_gather(vol) {
                 // A collision here would end the path with nothing gathered.
@@ -577,6 +665,90 @@ impl<'a, 'r> Path<'a, 'r> {
         }
     }
 
+    /// Light of the emitting triangles scattered towards the camera along the segment
+    /// [0, t_far]: one emitter point chosen as next-event estimation chooses it (triangle
+    /// in proportion to its power, uniform in area), then a distance along the segment by
+    /// equiangular sampling towards it; weighted by the power heuristic against a
+    /// collision at that distance gathering the same point by next-event estimation or by
+    /// its continuation (in the measure (t, area on the emitter)). Records the segment in
+    /// `emitter_seg` for the MIS of those two.
+    #[inline(always)]
+    fn segment_emitters(&mut self, vol: Volume<'a>, t_far: f64) {
+        self.emitter_seg = None;
+        if !self.plan.emitter_equiangular || self.events >= self.plan.max_depth {
+            return;
+        }
+        let Some(mode) = self.plan.emitters else {
+            return;
+        };
+        let (o, d) = (self.ray.o.as_dvec3(), self.ray.d.as_dvec3());
+        let Some((t0, t1)) = vol.m.clip(o, d, t_far) else {
+            return;
+        };
+        let seg = EmitterSegment { o, d, t0, t1 };
+        self.emitter_seg = Some(seg);
+        let (u, uv, u_t) = (self.rng.f64(), self.rng.f32x2(), self.rng.f64());
+        let Some(y) = self.scene.emitters.sample_point(u, uv) else {
+            return;
+        };
+        let (yd, n) = (y.p.as_dvec3(), y.n.as_dvec3());
+        let Some((a, b)) = seg.interval(yd, n, y.two_sided) else {
+            return;
+        };
+        let Some((t, pdf_t)) = equiangular::sample(o, d, a, b, yd, u_t) else {
+            return;
+        };
+        let x = self.ray.o + self.ray.d * t as f32;
+        let v = y.p - x;
+        let d2 = v.length_squared();
+        if !(d2 > 0.0) {
+            return;
+        }
+        let wi = v / d2.sqrt();
+        let le = emitted(y.emission, y.n, y.two_sided, -wi);
+        let g = f64::from(y.n.dot(wi).abs()) / f64::from(d2);
+        if le.max_element() <= 0.0 || !(g > 0.0) {
+            return;
+        }
+        let ph = phase::hg_eval(wi.as_dvec3().dot(d), vol.m.g());
+        // The densities of the three techniques for (t, y).
+        let p_eq = pdf_t * y.pdf_area;
+        let nee = matches!(mode, EmitterSampling::Mis | EmitterSampling::LightOnly);
+        let cont = matches!(mode, EmitterSampling::Mis | EmitterSampling::BsdfOnly)
+            && self.events + 1 < self.plan.max_depth;
+        let w = if nee || cont {
+            let p_ff = vol.m.free_flight_pdf(o, d, t_far, t);
+            let p_nee = if nee { p_ff * y.pdf_area } else { 0.0 };
+            let p_cont = if cont {
+                let mixing = self.aim_from(x, None);
+                p_ff * self.mixture_pdf(mixing, ph, wi.as_dvec3()) * g
+            } else {
+                0.0
+            };
+            power_heuristic3(p_eq, p_nee, p_cont)
+        } else {
+            1.0
+        };
+        let sigma_s = vol.m.sigma_t(x.as_dvec3()) * vol.m.albedo();
+        let f = sigma_s * (ph * g * w / p_eq);
+        if f.max_element() <= 0.0 {
+            return;
+        }
+        let tr_cam = vol.tr(o, d, t, self.rng);
+        if tr_cam <= 0.0 {
+            return;
+        }
+        let tr_light = shadow_medium(self.scene, &vol, x, y.p, self.rng, self.c);
+        let add = self.beta * le * (f * tr_cam * tr_light).as_vec3();
+        self.l += add;
+        self.note(|| {
+            format!(
+                "emitter point {} in-scattered at t={t} (equiangular, weight {w}): + {add}",
+                y.p
+            )
+        });
+    }
+
     /// A free-flight collision at distance t on the segment [0, t_far]: the albedo, the
     /// direct light by the free-flight technique where the plan asks for it, and the
     /// continuation.
@@ -641,6 +813,11 @@ impl<'a, 'r> Path<'a, 'r> {
         // The light-aimed techniques at p, once: the emitters' MIS and the continuation
         // both use them (the last event has no continuation).
         let mixing = if last { None } else { self.aim_from(p, None) };
+        self.emitter_coll = self.emitter_seg.map(|seg| EmitterCollision {
+            seg,
+            t,
+            p_ff: vol.m.free_flight_pdf(o, d, t_far, t),
+        });
         self.medium_emitters(vol, p, last, mixing);
         if last {
             let m = self.plan.max_depth;
@@ -675,7 +852,21 @@ impl<'a, 'r> Path<'a, 'r> {
         let (d, g) = (self.ray.d.as_dvec3(), vol.m.g());
         let wi = es.wi.as_dvec3();
         let ph = phase::hg_eval(wi.dot(d), g);
-        let w = if last || mode == EmitterSampling::LightOnly {
+        let w = if let Some(ce) = self.emitter_coll {
+            // Against the segment's equiangular technique too, in the measure (t, solid
+            // angle at p): its density there is p_eq(t | point) times the point's, free
+            // flight's p_ff(t) times the point's or the continuation's.
+            let p_point = f64::from(es.pdf);
+            let p_eq = ce
+                .seg
+                .pdf(es.p.as_dvec3(), es.n.as_dvec3(), es.two_sided, ce.t);
+            let p_cont = if last || mode == EmitterSampling::LightOnly {
+                0.0
+            } else {
+                ce.p_ff * self.mixture_pdf(mixing, ph, wi)
+            };
+            power_heuristic3(ce.p_ff * p_point, p_eq * p_point, p_cont)
+        } else if last || mode == EmitterSampling::LightOnly {
             1.0
         } else {
             power_heuristic(f64::from(es.pdf), self.mixture_pdf(mixing, ph, wi))
@@ -849,6 +1040,11 @@ impl<'a, 'r> Path<'a, 'r> {
             Prev::Surface(..) | Prev::Medium(_) if sp.prim >= self.scene.triangles.len() as u32 => {
                 1.0
             }
+            Prev::Medium(pdf_dir)
+                if self.emitter_coll.is_some() && mode != EmitterSampling::LightOnly =>
+            {
+                self.emission_weight_against_equiangular(sp, pdf_dir, mode) as f32
+            }
             Prev::Surface(pdf_bsdf, _) | Prev::Medium(pdf_bsdf) => match mode {
                 EmitterSampling::BsdfOnly => 1.0,
                 EmitterSampling::LightOnly => 0.0,
@@ -868,6 +1064,39 @@ impl<'a, 'r> Path<'a, 'r> {
         let add = self.beta * le * w;
         self.l += add;
         self.note(|| format!("emitting surface (weight {w}): + {add}"));
+    }
+
+    /// The weight of an emitter hit by the continuation from the last collision, which lay
+    /// on a segment where the emitters' equiangular technique sampled: the power heuristic
+    /// among the continuation, the collision's next-event estimation (when the plan has
+    /// it) and the equiangular technique, in the measure (t, area on the emitter).
+    #[inline(always)]
+    fn emission_weight_against_equiangular(
+        &self,
+        sp: &SurfacePoint,
+        pdf_dir: f64,
+        mode: EmitterSampling,
+    ) -> f64 {
+        let Some(ce) = self.emitter_coll else {
+            return 1.0;
+        };
+        let t = &self.scene.triangles[sp.prim as usize];
+        let n = t.ng_raw().normalize();
+        let material = &self.scene.materials[sp.material as usize];
+        let p_area = self
+            .scene
+            .emitters
+            .pdf_area(material.emission, !t.cull_back_faces);
+        let v = (sp.p - self.prev_p).as_dvec3();
+        let d2 = v.length_squared();
+        let cos_e = n.as_dvec3().dot(v).abs() / d2.sqrt();
+        let y = sp.p.as_dvec3();
+        let p_eq = ce.seg.pdf(y, n.as_dvec3(), !t.cull_back_faces, ce.t);
+        let p_nee = match mode {
+            EmitterSampling::Mis => ce.p_ff * p_area,
+            _ => 0.0,
+        };
+        power_heuristic3(ce.p_ff * pdf_dir * cos_e / d2, p_nee, p_eq * p_area)
     }
 
     /// Next-event estimation at a surface: one point on the emitting triangles, weighted

@@ -42,6 +42,25 @@ pub struct EmitterSample {
     pub le: Vec3,
     /// The solid-angle pdf of wi (finite and positive).
     pub pdf: f32,
+    /// The emitting triangle's front normal (unit) and sidedness.
+    pub n: Vec3,
+    pub two_sided: bool,
+    /// The pdf per unit area (m^-2) of the emitting point: P(triangle) / area.
+    pub pdf_area: f64,
+}
+
+/// A point on an emitting triangle chosen as [`Emitters::sample`] chooses it, before any
+/// shading point is known (the equiangular technique aims at it).
+#[derive(Clone, Copy, Debug)]
+pub struct EmitterPoint {
+    pub p: Vec3,
+    /// The triangle's front normal (unit).
+    pub n: Vec3,
+    /// W/m^2/sr, towards its emitting sides.
+    pub emission: Vec3,
+    pub two_sided: bool,
+    /// The pdf per unit area (m^-2) of having chosen p: P(triangle) / area.
+    pub pdf_area: f64,
 }
 
 /// The scene's emitting triangles and the power-proportional distribution over them.
@@ -107,7 +126,7 @@ impl Emitters {
     /// The probability density per unit area, on a triangle of this emission and sidedness,
     /// of the point [`Emitters::sample`] picks: P(triangle) / area = mean(Le) sides / total.
     #[inline]
-    fn pdf_area(&self, emission: Vec3, two_sided: bool) -> f64 {
+    pub fn pdf_area(&self, emission: Vec3, two_sided: bool) -> f64 {
         if self.total > 0.0 {
             mean(emission) * if two_sided { 2.0 } else { 1.0 } / self.total
         } else {
@@ -115,12 +134,11 @@ impl Emitters {
         }
     }
 
-    /// Samples a point on an emitter for the shading point p: `u` picks the triangle (f64:
-    /// an f32 uniform's 2^-24 steps would never pick a triangle less likely than that, while
-    /// [`Emitters::pdf`] counts it), `uv` the point. None when the point is on the
-    /// non-emitting side, or seen edge-on.
+    /// A point on an emitter: `u` picks the triangle in proportion to its power (f64: an
+    /// f32 uniform's 2^-24 steps would never pick a triangle less likely than that, while
+    /// [`Emitters::pdf`] counts it), `uv` the point, uniformly in area.
     #[inline]
-    pub fn sample(&self, p: Vec3, u: f64, uv: [f32; 2]) -> Option<EmitterSample> {
+    pub fn sample_point(&self, u: f64, uv: [f32; 2]) -> Option<EmitterPoint> {
         let target = u * self.total;
         let k = self
             .cdf
@@ -129,21 +147,41 @@ impl Emitters {
         let t = &self.triangles[k];
         // Uniform on the triangle: b1 = 1 - sqrt(u0), b2 = u1 sqrt(u0).
         let su = uv[0].sqrt();
-        let q = t.p0 + t.e1 * (1.0 - su) + t.e2 * (uv[1] * su);
-        let v = q - p;
+        Some(EmitterPoint {
+            p: t.p0 + t.e1 * (1.0 - su) + t.e2 * (uv[1] * su),
+            n: t.n,
+            emission: t.emission,
+            two_sided: t.two_sided,
+            pdf_area: self.pdf_area(t.emission, t.two_sided),
+        })
+    }
+
+    /// Samples a point on an emitter for the shading point p ([`Emitters::sample_point`]).
+    /// None when the point is on the non-emitting side, or seen edge-on.
+    #[inline]
+    pub fn sample(&self, p: Vec3, u: f64, uv: [f32; 2]) -> Option<EmitterSample> {
+        let e = self.sample_point(u, uv)?;
+        let v = e.p - p;
         let d2 = v.length_squared();
         if !(d2 > 0.0) {
             return None;
         }
         let wi = v / d2.sqrt();
-        let cos_e = t.n.dot(-wi);
-        let le = emitted(t.emission, t.n, t.two_sided, -wi);
+        let cos_e = e.n.dot(-wi);
+        let le = emitted(e.emission, e.n, e.two_sided, -wi);
         if le.max_element() <= 0.0 || cos_e == 0.0 {
             return None;
         }
-        let pdf = (self.pdf_area(t.emission, t.two_sided) * f64::from(d2) / f64::from(cos_e.abs()))
-            as f32;
-        (pdf > 0.0 && pdf.is_finite()).then_some(EmitterSample { wi, p: q, le, pdf })
+        let pdf = (e.pdf_area * f64::from(d2) / f64::from(cos_e.abs())) as f32;
+        (pdf > 0.0 && pdf.is_finite()).then_some(EmitterSample {
+            wi,
+            p: e.p,
+            le,
+            pdf,
+            n: e.n,
+            two_sided: e.two_sided,
+            pdf_area: e.pdf_area,
+        })
     }
 
     /// The solid-angle pdf with which [`Emitters::sample`], from p, picks the point q of an

@@ -770,7 +770,12 @@ fn emitting_square_with_a_point_light_beside_it_under_both_direction_samplers() 
 /// An emitting square [-0.5, 0.5]^2 at height 1 facing down (radiance 2) inside a box of
 /// homogeneous fog [-2, 2]^3 (sigma_t 0.3, albedo 0.9, g 0.3), nothing else.
 fn fog_emitter_scene(max_depth: u32) -> verity::Scene {
-    scene(&format!(
+    scene(&fog_emitter_text(max_depth))
+}
+
+/// The text of [`fog_emitter_scene`].
+fn fog_emitter_text(max_depth: u32) -> String {
+    format!(
         r#"
 [render]
 max_depth = {max_depth}
@@ -791,18 +796,27 @@ albedo = 0.9
 g = 0.3
 bounds = {{ min = [-2.0, -2.0, -2.0], max = [2.0, 2.0, 2.0] }}
 "#
-    ))
+    )
 }
 
-/// Camera rays from outside the box that pass below the square (none sees it).
+/// Camera rays from outside the box that pass below the square, and three that rise
+/// through the square's plane beside it, into the fog behind the one-sided square (none
+/// sees it).
 fn fog_emitter_rays() -> Vec<Ray> {
     let eye = Vec3::new(0.0, 0.2, 3.0);
-    (0..12)
-        .map(|k| {
-            let x = -1.5 + 0.27 * k as f32;
-            let y = -0.6 + 0.07 * k as f32;
-            Ray::new(eye, (Vec3::new(x, y, -2.0) - eye).normalize())
-        })
+    let below = (0..12).map(|k| {
+        let x = -1.5 + 0.27 * k as f32;
+        let y = -0.6 + 0.07 * k as f32;
+        Vec3::new(x, y, -2.0)
+    });
+    let rising = [
+        Vec3::new(1.2, 1.8, -1.0),
+        Vec3::new(-1.0, 1.9, -1.5),
+        Vec3::new(0.3, 1.9, -1.8),
+    ];
+    below
+        .chain(rising)
+        .map(|target| Ray::new(eye, (target - eye).normalize()))
         .collect()
 }
 
@@ -869,6 +883,15 @@ fn z_between(a: &[verity::film::PixelStats], b: &[verity::film::PixelStats]) -> 
     (max_z, sum / n.max(1) as f64, n)
 }
 
+/// The plan of a scene with the emitters gathered as `mode` says, and with or without the
+/// equiangular technique towards them.
+fn emitter_plan(scene: &verity::Scene, mode: EmitterSampling, equiangular: bool) -> Plan {
+    let mut p = Plan::of(scene);
+    p.emitters = Some(mode);
+    p.emitter_equiangular = equiangular;
+    p
+}
+
 #[test]
 fn an_emitting_square_in_fog_by_next_event_estimation_and_by_phase_sampling_alone() {
     let rays = fog_emitter_rays();
@@ -879,7 +902,12 @@ fn an_emitting_square_in_fog_by_next_event_estimation_and_by_phase_sampling_alon
     let one = fog_emitter_scene(1);
     let plan = Plan::of(&one);
     assert_eq!(plan.emitters, Some(EmitterSampling::Mis));
-    let nee = ray_stats_with(&one, &plan, &rays, 4000);
+    let nee = ray_stats_with(
+        &one,
+        &emitter_plan(&one, EmitterSampling::Mis, false),
+        &rays,
+        4000,
+    );
     assert_z(
         "fog, emitter by NEE at the collision",
         z_rays(&nee, &expected, None, 1e-5),
@@ -888,8 +916,7 @@ fn an_emitting_square_in_fog_by_next_event_estimation_and_by_phase_sampling_alon
     // Two events, emitters found by the phase function alone: the same single scattering
     // (the second collision gathers nothing without next-event estimation).
     let two = fog_emitter_scene(2);
-    let mut bsdf_only = Plan::of(&two);
-    bsdf_only.emitters = Some(EmitterSampling::BsdfOnly);
+    let bsdf_only = emitter_plan(&two, EmitterSampling::BsdfOnly, false);
     let phase = ray_stats_with(&two, &bsdf_only, &rays, 40000);
     assert_z(
         "fog, emitter by phase sampling alone",
@@ -899,21 +926,33 @@ fn an_emitting_square_in_fog_by_next_event_estimation_and_by_phase_sampling_alon
     // Two events of MIS against three of phase sampling alone: both are the light of
     // paths with one and with two scattering events (without next-event estimation the
     // light of a collision is gathered only by the continuation from it).
-    let mis_two = ray_stats_with(&two, &Plan::of(&two), &rays, 4000);
-    let mut phase_three = Plan::of(&fog_emitter_scene(3));
-    phase_three.emitters = Some(EmitterSampling::BsdfOnly);
-    let phase_two_events = ray_stats_with(&fog_emitter_scene(3), &phase_three, &rays, 40000);
+    let mis_two = ray_stats_with(
+        &two,
+        &emitter_plan(&two, EmitterSampling::Mis, false),
+        &rays,
+        4000,
+    );
+    let three = fog_emitter_scene(3);
+    let phase_three = emitter_plan(&three, EmitterSampling::BsdfOnly, false);
+    let phase_two_events = ray_stats_with(&three, &phase_three, &rays, 40000);
     assert_z(
         "fog, MIS (2 events) against phase sampling alone (3 events)",
         z_between(&mis_two, &phase_two_events),
         4.5,
     );
     // Three events: MIS of both techniques against next-event estimation alone.
-    let three = fog_emitter_scene(3);
-    let mis = ray_stats_with(&three, &Plan::of(&three), &rays, 4000);
-    let mut light_only = Plan::of(&three);
-    light_only.emitters = Some(EmitterSampling::LightOnly);
-    let nee_only = ray_stats_with(&three, &light_only, &rays, 4000);
+    let mis = ray_stats_with(
+        &three,
+        &emitter_plan(&three, EmitterSampling::Mis, false),
+        &rays,
+        4000,
+    );
+    let nee_only = ray_stats_with(
+        &three,
+        &emitter_plan(&three, EmitterSampling::LightOnly, false),
+        &rays,
+        4000,
+    );
     assert_z(
         "fog, MIS against NEE alone, 3 events",
         z_between(&mis, &nee_only),
@@ -923,4 +962,112 @@ fn an_emitting_square_in_fog_by_next_event_estimation_and_by_phase_sampling_alon
     for (m, e) in mis.iter().zip(&expected) {
         assert!(m.mean[0] > *e, "{} <= {e}", m.mean[0]);
     }
+}
+
+#[test]
+fn equiangular_samples_towards_an_emitting_square_in_fog_alone_and_in_mis() {
+    let rays = fog_emitter_rays();
+    let expected: Vec<f64> = rays.iter().map(fog_emitter_single_scattering).collect();
+    // The plan turns it on here: the square is inside the fog.
+    let one = fog_emitter_scene(1);
+    assert!(Plan::of(&one).emitter_equiangular);
+    let off =
+        scene(&fog_emitter_text(1).replace("[render]", "[render]\nemitter_equiangular = \"off\""));
+    assert!(!Plan::of(&off).emitter_equiangular);
+    // One event. The equiangular technique alone (no next-event estimation at the
+    // collision, and the last event has no continuation), then in MIS with the collision's
+    // next-event estimation: each against quadrature.
+    let alone = ray_stats_with(
+        &one,
+        &emitter_plan(&one, EmitterSampling::BsdfOnly, true),
+        &rays,
+        4000,
+    );
+    assert_z(
+        "fog, emitter by equiangular samples alone",
+        z_rays(&alone, &expected, None, 1e-5),
+        4.5,
+    );
+    let with_nee = ray_stats_with(
+        &one,
+        &emitter_plan(&one, EmitterSampling::Mis, true),
+        &rays,
+        4000,
+    );
+    assert_z(
+        "fog, emitter by equiangular samples and NEE at the collision (MIS)",
+        z_rays(&with_nee, &expected, None, 1e-5),
+        4.5,
+    );
+    // Two events, the equiangular technique and the continuation (no next-event
+    // estimation): single and double scattering, against phase sampling alone.
+    let two = fog_emitter_scene(2);
+    let three = fog_emitter_scene(3);
+    let eq_phase = ray_stats_with(
+        &two,
+        &emitter_plan(&two, EmitterSampling::BsdfOnly, true),
+        &rays,
+        4000,
+    );
+    let phase = ray_stats_with(
+        &three,
+        &emitter_plan(&three, EmitterSampling::BsdfOnly, false),
+        &rays,
+        40000,
+    );
+    assert_z(
+        "fog, equiangular and phase sampling (2 events) against phase sampling alone (3 events)",
+        z_between(&eq_phase, &phase),
+        4.5,
+    );
+    // Three events, all three techniques in MIS against MIS without the equiangular one.
+    let mis_on = ray_stats_with(
+        &three,
+        &emitter_plan(&three, EmitterSampling::Mis, true),
+        &rays,
+        4000,
+    );
+    let mis_off = ray_stats_with(
+        &three,
+        &emitter_plan(&three, EmitterSampling::Mis, false),
+        &rays,
+        4000,
+    );
+    assert_z(
+        "fog, MIS with the equiangular technique against MIS without it, 3 events",
+        z_between(&mis_on, &mis_off),
+        4.0,
+    );
+    // And with next-event estimation alone beside it (no continuation weight).
+    let eq_nee = ray_stats_with(
+        &three,
+        &emitter_plan(&three, EmitterSampling::LightOnly, true),
+        &rays,
+        4000,
+    );
+    assert_z(
+        "fog, equiangular and NEE against MIS without equiangular, 3 events",
+        z_between(&eq_nee, &mis_off),
+        4.0,
+    );
+    // A point light beside the square and the direction mixture aimed at it: the
+    // continuation's density in the weights is the mixture's.
+    let lit = |on: &str| {
+        let text = fog_emitter_text(3).replace(
+            "[render]",
+            &format!("[render]\ndirection_sampling = \"mixture\"\nemitter_equiangular = \"{on}\""),
+        );
+        scene(&format!(
+            "{text}[[light]]\nkind = \"point\"\nposition = [1.0, 0.0, 0.0]\nintensity = 0.5\n"
+        ))
+    };
+    let (lit_on, lit_off) = (lit("on"), lit("off"));
+    assert!(Plan::of(&lit_on).direction.is_some());
+    let a = ray_stats(&lit_on, &rays, 4000);
+    let b = ray_stats(&lit_off, &rays, 4000);
+    assert_z(
+        "fog with a point light and the mixture, equiangular towards the emitter on against off",
+        z_between(&a, &b),
+        4.0,
+    );
 }

@@ -42,9 +42,10 @@ pub use media::{MediumDesc, NoiseDesc};
 pub use objects::{ObjectDesc, ShapeDesc};
 pub use raster::{FogChoice, GammaDesc, HeightFogChoice, RasterDesc, RasterLineLight};
 pub use render::{
-    DIRECTION_SAMPLING_CHOICES, DirectionSamplingChoice, IntegratorKind, LINE_SAMPLING_CHOICES,
-    LineSamplingChoice, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, MediumSamplingChoice,
-    MediumSplitChoice, RenderDesc, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick,
+    DIRECTION_SAMPLING_CHOICES, DirectionSamplingChoice, EMITTER_EQUIANGULAR_CHOICES,
+    EmitterEquiangularChoice, IntegratorKind, LINE_SAMPLING_CHOICES, LineSamplingChoice,
+    MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, MediumSamplingChoice, MediumSplitChoice,
+    RenderDesc, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick,
 };
 
 /// The whole scene file, validated value by value.

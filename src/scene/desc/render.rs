@@ -61,6 +61,19 @@ pub enum MediumSplitChoice {
     None,
 }
 
+/// Whether a segment through a scattering medium gets equiangular samples towards points
+/// on the emitting surfaces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EmitterEquiangularChoice {
+    Auto,
+    /// One emitter point per segment (chosen as next-event estimation chooses it), a
+    /// distance along the segment towards it; MIS with the collision's next-event
+    /// estimation and the continuation that hits the emitter.
+    On,
+    /// Emitters in fog only by the collision's next-event estimation and the continuation.
+    Off,
+}
+
 /// The words of `transmittance` and what they mean.
 pub const TRANSMITTANCE_CHOICES: &[(&str, TransmittanceChoice)] = &[
     ("auto", TransmittanceChoice::Auto),
@@ -99,6 +112,13 @@ pub const MEDIUM_SPLIT_CHOICES: &[(&str, MediumSplitChoice)] = &[
     ("none", MediumSplitChoice::None),
 ];
 
+/// The words of `emitter_equiangular` and what they mean.
+pub const EMITTER_EQUIANGULAR_CHOICES: &[(&str, EmitterEquiangularChoice)] = &[
+    ("auto", EmitterEquiangularChoice::Auto),
+    ("on", EmitterEquiangularChoice::On),
+    ("off", EmitterEquiangularChoice::Off),
+];
+
 /// One of `options` by name, for command-line flags that override [render] keys; the error
 /// lists the words that would be right.
 pub fn pick<T: Copy>(flag: &str, value: &str, options: &[(&str, T)]) -> Result<T, String> {
@@ -128,6 +148,7 @@ pub struct RenderDesc {
     pub line_sampling: LineSamplingChoice,
     pub direction_sampling: DirectionSamplingChoice,
     pub medium_split: MediumSplitChoice,
+    pub emitter_equiangular: EmitterEquiangularChoice,
 }
 
 impl Default for RenderDesc {
@@ -145,6 +166,7 @@ impl Default for RenderDesc {
             line_sampling: LineSamplingChoice::Auto,
             direction_sampling: DirectionSamplingChoice::Auto,
             medium_split: MediumSplitChoice::Auto,
+            emitter_equiangular: EmitterEquiangularChoice::Auto,
         }
     }
 }
@@ -162,6 +184,7 @@ const RENDER_KEYS: &[&str] = &[
     "line_sampling",
     "direction_sampling",
     "medium_split",
+    "emitter_equiangular",
 ];
 
 pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
@@ -194,6 +217,11 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             DIRECTION_SAMPLING_CHOICES,
         )?,
         medium_split: t.choice("medium_split", d.medium_split, MEDIUM_SPLIT_CHOICES)?,
+        emitter_equiangular: t.choice(
+            "emitter_equiangular",
+            d.emitter_equiangular,
+            EMITTER_EQUIANGULAR_CHOICES,
+        )?,
     };
     t.finish(RENDER_KEYS)?;
     Ok(r)
