@@ -233,10 +233,15 @@ impl Plan {
     }
 }
 
+/// The least optical depth, at an emitting triangle's own density over its distance from
+/// the eye, for `emitter_equiangular = "auto"` to aim at the emitters.
+pub const EMITTER_EQUIANGULAR_MIN_DEPTH: f64 = 0.02;
+
 /// Where the emitters' equiangular technique runs: never without emitting triangles or a
-/// scattering medium; with `"auto"`, where an emitting triangle is inside or near the
-/// medium (its bounds grown by a tenth of their diagonal; an unbounded medium holds every
-/// emitter).
+/// scattering medium; with `"auto"`, where an emitting triangle is inside the medium (its
+/// bounding box meets the medium's bounds; an unbounded medium holds every triangle) and
+/// the fog there has optical depth at least [`EMITTER_EQUIANGULAR_MIN_DEPTH`] over the
+/// triangle's distance from the eye.
 fn emitter_equiangular_plan(
     scene: &Scene,
     emitters: Option<EmitterSampling>,
@@ -257,25 +262,43 @@ fn emitter_equiangular_plan(
     if choice == EmitterEquiangularChoice::On {
         return true;
     }
-    let near = match vol.bounds() {
-        None => true,
-        Some((lo, hi)) => {
-            let margin = 0.1 * (hi - lo).length();
-            let (lo, hi) = (lo - margin, hi + margin);
-            scene.emitters.triangles.iter().any(|t| {
-                let (a, b, c) = (
-                    t.p0.as_dvec3(),
-                    (t.p0 + t.e1).as_dvec3(),
-                    (t.p0 + t.e2).as_dvec3(),
-                );
-                a.min(b).min(c).cmple(hi).all() && a.max(b).max(c).cmpge(lo).all()
-            })
+    // Measured (docs/PERFORMANCE.md, scenes/emitter_fog.toml and variants of it): with the
+    // panel inside the fog the technique reached the same error 2.3x to 17x sooner, from
+    // optical depth 0.037 (over the panel's distance from the eye) up; at 0.011 it was
+    // 0.95x, and with the panel above a layer of fog 0.68x. The threshold lies between
+    // those measurements, not derived from them.
+    let eye = scene.camera.eye();
+    let (mut inside, mut thick) = (false, false);
+    for t in &scene.emitters.triangles {
+        let (a, b, c) = (
+            t.p0.as_dvec3(),
+            (t.p0 + t.e1).as_dvec3(),
+            (t.p0 + t.e2).as_dvec3(),
+        );
+        let meets = match vol.bounds() {
+            None => true,
+            Some((lo, hi)) => a.min(b).min(c).cmple(hi).all() && a.max(b).max(c).cmpge(lo).all(),
+        };
+        if !meets {
+            continue;
         }
-    };
-    if !near {
-        notes.push("no emitting surface inside or near the medium: no equiangular samples towards emitters".into());
+        inside = true;
+        let centre = (a + b + c) / 3.0;
+        if vol.envelope(centre.y) * (centre - eye).length() >= EMITTER_EQUIANGULAR_MIN_DEPTH {
+            thick = true;
+            break;
+        }
     }
-    near
+    if !inside {
+        notes.push(
+            "no emitting surface inside the medium: no equiangular samples towards emitters".into(),
+        );
+    } else if !thick {
+        notes.push(format!(
+            "emitting surfaces in fog thinner than optical depth {EMITTER_EQUIANGULAR_MIN_DEPTH} over their distance from the eye: no equiangular samples towards them"
+        ));
+    }
+    thick
 }
 
 /// The box holding everything a light can light: the surfaces, and the medium (its bounds,

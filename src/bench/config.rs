@@ -160,7 +160,8 @@ impl BenchConfig {
 }
 
 /// The configurations worth comparing on a scene: auto, the free-flight baselines, each
-/// distance sampler, and both line samplers when there is a line light.
+/// distance sampler, the emitters' equiangular samples on and off when something emits in
+/// a medium, and both line samplers when there is a line light.
 pub fn default_configs(desc: &SceneDesc) -> Vec<BenchConfig> {
     let mut c = vec![BenchConfig::new("auto", &[])];
     if let Some(m) = desc.medium.as_ref().filter(|m| m.density > 0.0) {
@@ -178,6 +179,22 @@ pub fn default_configs(desc: &SceneDesc) -> Vec<BenchConfig> {
                 &format!("{s}+{t}"),
                 &[("medium_sampling", s), ("transmittance", t)],
             ));
+        }
+        let emits = desc
+            .materials
+            .iter()
+            .any(|m| m.emission.max_element() > 0.0)
+            || desc
+                .imports
+                .iter()
+                .any(|i| i.data.materials.iter().any(|m| m.emits()));
+        if emits {
+            for on in ["on", "off"] {
+                c.push(BenchConfig::new(
+                    &format!("emitter_equiangular_{on}"),
+                    &[("emitter_equiangular", on)],
+                ));
+            }
         }
         if !closed {
             c.push(BenchConfig::new(
@@ -222,6 +239,13 @@ mod tests {
         assert!(BenchConfig::parse("x:transmittance=fast").is_err());
         assert!(BenchConfig::parse("x:march_step=-1").is_err());
         assert!(BenchConfig::parse("no_colon").is_err());
+        let e = BenchConfig::parse("e:emitter_equiangular=off").unwrap();
+        e.apply(&mut r).unwrap();
+        assert_eq!(
+            r.emitter_equiangular,
+            crate::scene::desc::EmitterEquiangularChoice::Off
+        );
+        assert!(BenchConfig::parse("e:emitter_equiangular=mis").is_err());
         assert!(BenchConfig::parse(":transmittance=analytic").is_err());
     }
 }

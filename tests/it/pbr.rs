@@ -974,6 +974,20 @@ fn equiangular_samples_towards_an_emitting_square_in_fog_alone_and_in_mis() {
     let off =
         scene(&fog_emitter_text(1).replace("[render]", "[render]\nemitter_equiangular = \"off\""));
     assert!(!Plan::of(&off).emitter_equiangular);
+    // Nor where it does not pay (docs/PERFORMANCE.md): the fog too thin at the square (its
+    // optical depth over the square's distance from the eye, 8.06 m, below 0.02), or the
+    // square outside the fog.
+    let thin = scene(&fog_emitter_text(1).replace("density = 0.3", "density = 0.002"));
+    assert!(!Plan::of(&thin).emitter_equiangular);
+    let thin_on = scene(
+        &fog_emitter_text(1)
+            .replace("density = 0.3", "density = 0.002")
+            .replace("[render]", "[render]\nemitter_equiangular = \"on\""),
+    );
+    assert!(Plan::of(&thin_on).emitter_equiangular);
+    let below =
+        scene(&fog_emitter_text(1).replace("max = [2.0, 2.0, 2.0]", "max = [2.0, 0.9, 2.0]"));
+    assert!(!Plan::of(&below).emitter_equiangular);
     // One event. The equiangular technique alone (no next-event estimation at the
     // collision, and the last event has no continuation), then in MIS with the collision's
     // next-event estimation: each against quadrature.
@@ -1061,6 +1075,24 @@ fn equiangular_samples_towards_an_emitting_square_in_fog_alone_and_in_mis() {
             "{text}[[light]]\nkind = \"point\"\nposition = [1.0, 0.0, 0.0]\nintensity = 0.5\n"
         ))
     };
+    // A floor in the fog under the square, which the first rays hit (the camera segment
+    // split at a surface, surface events between collisions): on against off.
+    let floor = |on: &str| {
+        let text = fog_emitter_text(3).replace(
+            "[render]",
+            &format!("[render]\nemitter_equiangular = \"{on}\""),
+        );
+        scene(&format!(
+            "{text}[[material]]\nname = \"floor\"\nalbedo = 0.7\n[[object]]\nshape = \"plane\"\nscale = 2.0\ntranslate = [0.0, -0.4, 0.0]\nmaterial = \"floor\"\n"
+        ))
+    };
+    let (a, b) = (floor("on"), floor("off"));
+    assert!(Plan::of(&a).has_surfaces);
+    assert_z(
+        "fog over a floor, equiangular towards the emitter on against off",
+        z_between(&ray_stats(&a, &rays, 4000), &ray_stats(&b, &rays, 4000)),
+        4.0,
+    );
     let (lit_on, lit_off) = (lit("on"), lit("off"));
     assert!(Plan::of(&lit_on).direction.is_some());
     let a = ray_stats(&lit_on, &rays, 4000);
