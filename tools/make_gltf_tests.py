@@ -12,6 +12,7 @@ import json
 import math
 import os
 import struct
+import zlib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -36,7 +37,7 @@ class Builder:
         self.views = []
         self.accessors = []
 
-    def add(self, payload, count, type_, component, target=None, minmax=None):
+    def add(self, payload, count, type_, component, target=None, minmax=None, normalized=False):
         offset = len(self.data)
         self.data += payload + b"\0" * (-len(payload) % 4)
         view = {"buffer": 0, "byteOffset": offset, "byteLength": len(payload)}
@@ -51,6 +52,8 @@ class Builder:
         }
         if minmax:
             acc["min"], acc["max"] = minmax
+        if normalized:
+            acc["normalized"] = True
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
@@ -266,6 +269,126 @@ def toml_twin():
         f.write(glb(doc_glb, data))
 
 
+def png_rgb(width, height, rows):
+    """An 8-bit RGB PNG (rows: lists of (r, g, b)), with zlib and struct only."""
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+    raw = b"".join(b"\0" + bytes(c for px in row for c in px) for row in rows)
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b"")
+
+
+# The metal-rough grid: GRID x GRID spheres of radius RADIUS, SPACING apart in the plane
+# z = 0; sphere (i, j) at x = (i - 2) SPACING, y = (j - 2) SPACING has metallic i / 4 (B of
+# its texture block) and roughness 0.2 + 0.2 j (G), each as the nearest 8-bit value.
+GRID = 5
+RADIUS = 0.4
+SPACING = 1.0
+BLOCK = 4
+MR_NLON, MR_NLAT = 32, 16
+
+
+def mr_values(i, j):
+    """(metallic, roughness) of sphere (i, j) as the texture stores them (k / 255)."""
+    return round(255 * i / (GRID - 1)), round(255 * (0.2 + 0.2 * j))
+
+
+def uv_sphere(radius, nlon, nlat):
+    """Vertices (position, normal) and counter-clockwise (from outside) triangles."""
+    verts = []
+    for a in range(nlat + 1):
+        theta = math.pi * a / nlat
+        for b in range(nlon + 1):
+            phi = 2 * math.pi * b / nlon
+            n = (math.sin(theta) * math.sin(phi), math.cos(theta), math.sin(theta) * math.cos(phi))
+            verts.append(([radius * c for c in n], n))
+    tris = []
+    row = nlon + 1
+    for a in range(nlat):
+        for b in range(nlon):
+            p, q = a * row + b, (a + 1) * row + b
+            if a != 0:
+                tris += [p, q, p + 1]
+            if a != nlat - 1:
+                tris += [p + 1, q, q + 1]
+    return verts, tris
+
+
+def metal_rough_spheres():
+    """A stand-in for Khronos's MetalRoughSpheres (not reachable from this machine): 5 x 5
+    UV spheres (32 x 16 segments, radius 0.4 m, 1 m apart in z = 0) whose metallic rises
+    along +x (0, 0.25, ..., 1) and roughness along +y (0.2, 0.4, ..., 1), both through one
+    metallicRoughnessTexture (B = metal, G = roughness, R = 255 as an unused occlusion; one
+    4 x 4 texel block per sphere, every vertex of a sphere at its block's centre) times
+    factors 1, a base colour factor, and a camera at (0, 0, 9) looking down -z. Two files
+    share one binary buffer (metal_rough_spheres.bin): metal_rough_spheres.gltf (base
+    colour (0.85, 0.6, 0.3), a point light at (3, 3, 6) of 60 cd) and
+    metal_rough_spheres_white.gltf (base colour 1, no light: its furnace version)."""
+    b = Builder()
+    verts, tris = uv_sphere(RADIUS, MR_NLON, MR_NLAT)
+    pos = b.positions([v[0] for v in verts])
+    nrm = b.add(f32s([c for v in verts for c in v[1]]), len(verts), "VEC3", 5126, 34962)
+    idx = b.indices(tris)
+    meshes, nodes = [], []
+    size = GRID * BLOCK
+    for j in range(GRID):
+        for i in range(GRID):
+            u = (BLOCK * i + BLOCK / 2) / size
+            v = (BLOCK * j + BLOCK / 2) / size
+            uv = [round(65535 * u), round(65535 * v)] * len(verts)
+            acc = b.add(u16s(uv), len(verts), "VEC2", 5123, 34962, normalized=True)
+            meshes.append(
+                {
+                    "name": "sphere_m%d_r%d" % (i, j),
+                    "primitives": [{"attributes": {"POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": acc}, "indices": idx, "material": 0}],
+                }
+            )
+            nodes.append({"name": "sphere_m%d_r%d" % (i, j), "mesh": len(meshes) - 1, "translation": [(i - 2) * SPACING, (j - 2) * SPACING, 0.0]})
+    rows = []
+    for y in range(size):
+        row = []
+        for x in range(size):
+            metal, rough = mr_values(x // BLOCK, y // BLOCK)
+            row.append((255, rough, metal))
+        rows.append(row)
+    texture = "data:image/png;base64," + base64.b64encode(png_rgb(size, size, rows)).decode()
+    with open(os.path.join(GOOD, "metal_rough_spheres.bin"), "wb") as f:
+        f.write(b.data)
+    camera_node = {"name": "eye", "translation": [0.0, 0.0, 9.0], "camera": 0}
+    for white in (False, True):
+        doc_nodes = [dict(n) for n in nodes] + [camera_node]
+        doc = {
+            "asset": {"version": "2.0", "generator": "verity tools/make_gltf_tests.py"},
+            "scene": 0,
+            "nodes": doc_nodes,
+            "meshes": meshes,
+            "materials": [
+                {
+                    "name": "metal_rough",
+                    "pbrMetallicRoughness": {
+                        "baseColorFactor": [1.0, 1.0, 1.0, 1.0] if white else [0.85, 0.6, 0.3, 1.0],
+                        "metallicFactor": 1.0,
+                        "roughnessFactor": 1.0,
+                        "metallicRoughnessTexture": {"index": 0},
+                    },
+                }
+            ],
+            "textures": [{"source": 0, "sampler": 0}],
+            "samplers": [{"wrapS": 33071, "wrapT": 33071}],
+            "images": [{"uri": texture}],
+            "cameras": [{"name": "front", "type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1, "aspectRatio": 1.0}}],
+            "buffers": [{"byteLength": len(b.data), "uri": "metal_rough_spheres.bin"}],
+            "bufferViews": b.views,
+            "accessors": b.accessors,
+        }
+        if not white:
+            doc["nodes"].append({"name": "lamp", "translation": [3.0, 3.0, 6.0], "extensions": {"KHR_lights_punctual": {"light": 0}}})
+            doc["extensionsUsed"] = ["KHR_lights_punctual"]
+            doc["extensions"] = {"KHR_lights_punctual": {"lights": [{"name": "lamp", "type": "point", "intensity": 60.0}]}}
+        doc["scenes"] = [{"nodes": list(range(len(doc["nodes"])))}]
+        write(os.path.join(GOOD, "metal_rough_spheres_white.gltf" if white else "metal_rough_spheres.gltf"), doc)
+
+
 def bad():
     """Malformed files, each with one thing wrong (tests/bad_scenes/gltf.expect says what
     the message must name)."""
@@ -346,4 +469,5 @@ if __name__ == "__main__":
     lights_over_plane()
     hierarchy()
     toml_twin()
+    metal_rough_spheres()
     bad()

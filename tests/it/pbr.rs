@@ -14,6 +14,20 @@ use verity::plan::{EmitterSampling, Plan};
 
 /// The glTF BRDF as SCENE_FORMAT.md writes it, in f64 (l to the light, v to the viewer).
 fn gltf_brdf(base: DVec3, metallic: f64, roughness: f64, l: DVec3, v: DVec3, n: DVec3) -> DVec3 {
+    let (diffuse, specular_over_d, d) = gltf_brdf_lobes(base, metallic, roughness, l, v, n);
+    diffuse + specular_over_d * d
+}
+
+/// [`gltf_brdf`]'s two lobes: the diffuse one, and the specular one as (specular / D, D),
+/// D the GGX distribution of the half vector.
+fn gltf_brdf_lobes(
+    base: DVec3,
+    metallic: f64,
+    roughness: f64,
+    l: DVec3,
+    v: DVec3,
+    n: DVec3,
+) -> (DVec3, DVec3, f64) {
     let alpha = roughness * roughness;
     let a2 = alpha * alpha;
     let h = (l + v).normalize();
@@ -24,10 +38,11 @@ fn gltf_brdf(base: DVec3, metallic: f64, roughness: f64, l: DVec3, v: DVec3, n: 
         / ((nl.abs() + (a2 + (1.0 - a2) * nl * nl).sqrt())
             * (nv.abs() + (a2 + (1.0 - a2) * nv * nv).sqrt()));
     let w = (1.0 - v.dot(h).abs()).powi(5);
-    let metal = vis * d * (base + (DVec3::ONE - base) * w);
+    let metal = vis * (base + (DVec3::ONE - base) * w);
     let f = 0.04 + 0.96 * w;
-    let dielectric = (1.0 - f) * base / PI + DVec3::splat(f * vis * d);
-    (1.0 - metallic) * dielectric + metallic * metal
+    let diffuse = (1.0 - metallic) * (1.0 - f) * base / PI;
+    let specular = (1.0 - metallic) * DVec3::splat(f * vis) + metallic * metal;
+    (diffuse, specular, d)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -316,6 +331,260 @@ fn metal_rough_sphere_grid_renders_and_its_white_metal_furnace_never_gains_energ
         "mean sphere pixel {}",
         sphere.mean()
     );
+}
+
+// ---------------------------------------------------------------------------------------
+// A stand-in for Khronos's MetalRoughSpheres (tests/gltf/metal_rough_spheres*.gltf)
+
+/// Sphere (i, j) of tests/gltf/metal_rough_spheres.gltf, as tools/make_gltf_tests.py writes
+/// it: centre ((i - 2), (j - 2), 0) m, radius 0.4 m; metallic (the texture's B) and
+/// roughness (G) the nearest 8-bit values of i / 4 and 0.2 + 0.2 j, times factors 1.
+fn mr_sphere(i: usize, j: usize) -> (DVec3, f64, f64) {
+    let q = |x: f64| (255.0 * x).round() / 255.0;
+    (
+        DVec3::new(i as f64 - 2.0, j as f64 - 2.0, 0.0),
+        q(i as f64 / 4.0),
+        q(0.2 + 0.2 * j as f64),
+    )
+}
+
+const MR_RADIUS: f64 = 0.4;
+
+/// An orthonormal frame (t, b) about the unit vector n.
+fn frame_about(n: DVec3) -> (DVec3, DVec3) {
+    let t = if n.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
+    let t = (t - n * n.dot(t)).normalize();
+    (t, n.cross(t))
+}
+
+/// What one bounce of a uniform environment of radiance 1 reflects from a white glTF
+/// surface at x towards wo (shading normal ns, geometric normal ng): the integral of
+/// f cos(ns, wi) over the directions above both normals that none of the spheres
+/// `occluders` (radius MR_RADIUS) blocks. The diffuse lobe by the midpoint rule over
+/// (cos theta, phi) about ns (n x 2n panels); the specular lobe over the GGX distribution's
+/// own coordinates, half vectors h(u1, u2) of density D(h) cos theta_h (tan^2 theta_h =
+/// alpha^2 u1 / (1 - u1)), where D cancels: the integrand is (specular / D) cos 4 |wo.h| /
+/// cos theta_h (2n x 2n panels). Written from the specification (`gltf_brdf_lobes`), not
+/// from verity's BRDF.
+#[allow(clippy::too_many_arguments)]
+fn one_bounce_albedo(
+    metallic: f64,
+    roughness: f64,
+    x: DVec3,
+    wo: DVec3,
+    ns: DVec3,
+    ng: DVec3,
+    occluders: &[DVec3],
+    n: usize,
+) -> f64 {
+    let seen = |wi: DVec3| {
+        wi.dot(ns) > 0.0
+            && wi.dot(ng) > 0.0
+            && occluders.iter().all(|c| {
+                let oc = x - *c;
+                let b = oc.dot(wi);
+                b >= 0.0 || b * b - (oc.length_squared() - MR_RADIUS * MR_RADIUS) <= 0.0
+            })
+    };
+    let (t, bt) = frame_about(ns);
+    let lobes = |wi: DVec3| gltf_brdf_lobes(DVec3::ONE, metallic, roughness, wi, wo, ns);
+    let mut diffuse = 0.0;
+    if metallic < 1.0 {
+        let (nc, np) = (n, 2 * n);
+        for a in 0..nc {
+            let c = (a as f64 + 0.5) / nc as f64;
+            let r = (1.0 - c * c).sqrt();
+            for k in 0..np {
+                let phi = 2.0 * PI * (k as f64 + 0.5) / np as f64;
+                let wi = ns * c + (t * phi.cos() + bt * phi.sin()) * r;
+                if seen(wi) {
+                    diffuse += lobes(wi).0.x * c;
+                }
+            }
+        }
+        diffuse *= 2.0 * PI / (nc * np) as f64;
+    }
+    let alpha = (roughness * roughness).max(1e-3);
+    let m = 2 * n;
+    let mut specular = 0.0;
+    for a in 0..m {
+        let u1 = (a as f64 + 0.5) / m as f64;
+        let tan2 = alpha * alpha * u1 / (1.0 - u1);
+        let cos_h = 1.0 / (1.0 + tan2).sqrt();
+        let sin_h = (1.0 - cos_h * cos_h).sqrt();
+        for k in 0..m {
+            let phi = 2.0 * PI * (k as f64 + 0.5) / m as f64;
+            let h = ns * cos_h + (t * phi.cos() + bt * phi.sin()) * sin_h;
+            let oh = wo.dot(h);
+            if oh <= 0.0 {
+                continue;
+            }
+            let wi = h * (2.0 * oh) - wo;
+            if seen(wi) {
+                specular += lobes(wi).1.x * wi.dot(ns) * 4.0 * oh / cos_h;
+            }
+        }
+    }
+    diffuse + specular / (m * m) as f64
+}
+
+#[test]
+fn khronos_style_metal_rough_spheres_render_and_their_furnace_is_one_bounce_of_the_brdf() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/gltf");
+    // The model, as a glTF scene of its own: imported (25 spheres through one
+    // metallic-roughness texture) and rendered by both integrators, and by `verity render`,
+    // without error.
+    let mut desc = verity::SceneDesc::load(&dir.join("metal_rough_spheres.gltf"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    desc.render.width = 48;
+    desc.render.height = 48;
+    desc.render.spp = 16;
+    let lit = verity::Scene::build(&desc).unwrap();
+    assert_eq!(lit.lights.len(), 1);
+    assert_eq!(lit.triangles.len(), 25 * 32 * 30);
+    for integrator in ["path", "raster"] {
+        let mut d = desc.clone();
+        d.render.integrator = match integrator {
+            "path" => verity::scene::desc::IntegratorKind::Path,
+            _ => verity::scene::desc::IntegratorKind::Raster,
+        };
+        let r = run(&verity::Scene::build(&d).unwrap(), None);
+        assert_eq!(r.stats.nonfinite_samples, 0, "{integrator}");
+        assert!(
+            r.film
+                .pixels
+                .iter()
+                .all(|p| p.mean.iter().all(|&c| c >= 0.0))
+        );
+        assert!(
+            r.aovs.depth.iter().any(|z| z.is_finite()),
+            "{integrator}: no sphere seen"
+        );
+    }
+    let out = tempfile::tempdir().unwrap();
+    let file = dir.join("metal_rough_spheres.gltf");
+    crate::common::cli::ok(
+        out.path(),
+        &[
+            "render",
+            file.to_str().unwrap(),
+            "--spp",
+            "2",
+            "--width",
+            "24",
+            "--height",
+            "24",
+            "--quiet",
+            "-o",
+            "mrs",
+        ],
+    );
+    assert!(out.path().join("mrs.exr").is_file());
+
+    // Its furnace version: white base colour, uniform environment L, no lights, no fog,
+    // one bounce (a sphere's neighbours hide part of its environment and send nothing
+    // back, which the oracle counts exactly).
+    let l_env = 0.8;
+    let furnace = scene_in(
+        &format!(
+            "[render]\nwidth = 64\nheight = 64\nspp = 64\nmax_depth = 1\n[environment]\nradiance = {l_env}\n[[import]]\ngltf = \"metal_rough_spheres_white.gltf\"\n"
+        ),
+        &dir,
+    );
+    assert!(furnace.lights.is_empty() && furnace.volume.is_none());
+    let eye = DVec3::new(0.0, 0.0, 9.0);
+    let centres: Vec<DVec3> = (0..25).map(|k| mr_sphere(k % 5, k / 5).0).collect();
+    // Per sphere three rays from the eye, at points of its surface facing the eye and
+    // tilted 35 and 60 degrees from it.
+    let mut rays = Vec::new();
+    let mut expected = Vec::new();
+    for k in 0..25 {
+        let (c, metallic, roughness) = mr_sphere(k % 5, k / 5);
+        let to_eye = (eye - c).normalize();
+        let (t, b) = frame_about(to_eye);
+        for (m, tilt) in [0.0f64, 35.0, 60.0].iter().enumerate() {
+            let side = if m == 1 {
+                t
+            } else {
+                (t + b * (k as f64 - 12.0).signum()).normalize()
+            };
+            let nrm = to_eye * tilt.to_radians().cos() + side * tilt.to_radians().sin();
+            let ray = ray_to_point(eye, c + nrm * (0.97 * MR_RADIUS));
+            let sp = verity::integrator::SurfacePoint::find(&furnace, &ray, f32::INFINITY)
+                .expect("the ray hits its sphere");
+            let (x, ns, ng) = (sp.p.as_dvec3(), sp.ns.as_dvec3(), sp.ng.as_dvec3());
+            assert!(
+                (x - c).length() < MR_RADIUS + 1e-3,
+                "ray {k}.{m} hit another sphere"
+            );
+            let wo = -ray.d.as_dvec3();
+            assert!(wo.dot(ns) > 0.3, "ray {k}.{m}: mu {}", wo.dot(ns));
+            let others: Vec<DVec3> = centres.iter().copied().filter(|o| *o != c).collect();
+            let a = one_bounce_albedo(metallic, roughness, x, wo, ns, ng, &others, 96);
+            // A white metal never reflects more than it receives.
+            if metallic == 1.0 {
+                assert!(a <= 1.0, "sphere {k}: one-bounce albedo {a} > 1");
+            }
+            rays.push(ray);
+            expected.push(l_env * a);
+        }
+    }
+    // The oracle's quadratures against the sphere furnace's (Simpson over the hemisphere of
+    // verity's BRDF), unoccluded, where both apply.
+    for (metallic, roughness, mu) in [(0.0, 0.6, 0.7f64), (1.0, 0.6, 0.4), (0.5, 0.4, 0.9)] {
+        let wo = DVec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
+        let ours = one_bounce_albedo(
+            metallic,
+            roughness,
+            DVec3::ZERO,
+            wo,
+            DVec3::Z,
+            DVec3::Z,
+            &[],
+            96,
+        );
+        let m = GltfBrdf::new(
+            Vec3::ONE,
+            metallic as f32,
+            roughness as f32,
+            MicrofacetSampling::Vndf,
+        );
+        let simpson = albedo_quadrature(&m, mu, 600);
+        assert!(
+            (ours - simpson).abs() < 2e-4,
+            "({metallic}, {roughness}, {mu}): {ours} vs {simpson}"
+        );
+    }
+    let stats = ray_stats(&furnace, &rays, 3000);
+    assert_z(
+        "metal-rough spheres furnace, one bounce, against quadrature",
+        z_rays(&stats, &expected, None, 1e-5),
+        4.5,
+    );
+    // The whole furnace image: the background is L exactly, no pixel is brighter than L
+    // beyond its noise, and nothing is non-finite.
+    let r = run(&furnace, None);
+    assert_eq!(r.stats.nonfinite_samples, 0);
+    let mut on_spheres = 0;
+    for (p, z) in r.film.pixels.iter().zip(&r.aovs.depth) {
+        let sd = p.var_of_mean()[0].sqrt();
+        if z.is_infinite() && sd == 0.0 {
+            assert!((p.mean[0] - l_env).abs() < 1e-6, "background {}", p.mean[0]);
+            continue;
+        }
+        assert!(
+            p.mean[0] <= l_env + 4.5 * sd + 1e-6,
+            "pixel {} > L = {l_env} (sd {sd})",
+            p.mean[0]
+        );
+        on_spheres += usize::from(z.is_finite());
+    }
+    assert!(on_spheres > 500, "{on_spheres} sphere pixels");
+}
+
+/// A ray from `from` through `to`.
+fn ray_to_point(from: DVec3, to: DVec3) -> Ray {
+    Ray::new(from.as_vec3(), (to - from).normalize().as_vec3())
 }
 
 // ---------------------------------------------------------------------------------------
