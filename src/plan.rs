@@ -4,12 +4,14 @@
 
 use std::fmt;
 
+use crate::integrator::footprint::Footprint;
+use crate::integrator::guide::Guide;
 use crate::light::LineSampling;
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, EmitterEquiangularChoice, LineSamplingChoice, MediumSamplingChoice,
-    MediumSplitChoice, TransmittanceChoice,
+    DirectionSamplingChoice, EmitterEquiangularChoice, GuidingChoice, LineSamplingChoice,
+    LitSurfaceSamplingChoice, MediumSamplingChoice, MediumSplitChoice, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -58,12 +60,18 @@ pub struct MediumPlan {
 
 /// How paths continue at scattering events when the mixture is on: the BSDF or phase
 /// function with probability `bsdf_fraction`, else a direction aimed at one of `lights`
-/// (integrator::direction).
-#[derive(Clone, Debug, PartialEq)]
+/// (integrator::direction) or at the surfaces one of `footprints` lights directly
+/// (integrator::footprint); where a vertex has both, each gets half of the rest.
+#[derive(Clone, Debug)]
 pub struct DirectionPlan {
     pub bsdf_fraction: f64,
     /// The lights aimed at, by index: those inside or near a scattering medium.
     pub lights: Vec<usize>,
+    /// The lights whose directly lit surfaces are aimed at, with their shares.
+    pub footprints: Vec<Footprint>,
+    /// The learnt directions (`guiding`): set by the training before the render
+    /// (render::Settings::prepare), None until then.
+    pub guide: Option<std::sync::Arc<Guide>>,
 }
 
 /// The per-scene decisions.
@@ -87,6 +95,9 @@ pub struct Plan {
     /// scattering medium (`emitter_equiangular`), weighted by the power heuristic against
     /// the collision's next-event estimation of them and the continuation that hits them.
     pub emitter_equiangular: bool,
+    /// The samples per pixel of the guide's training before the render (`guiding`;
+    /// integrator::guide), or None: no guide.
+    pub guide_training: Option<u32>,
     /// Human-readable lines: what was chosen and what is skipped.
     pub notes: Vec<String>,
 }
@@ -217,7 +228,9 @@ impl Plan {
         let direction = direction_plan(scene, &lights, medium.as_ref(), &mut notes);
         let emitter_equiangular =
             emitter_equiangular_plan(scene, emitters, medium.as_ref(), &mut notes);
+        let guide_training = guide_training(scene, &lights, medium.as_ref(), &mut notes);
         Plan {
+            guide_training,
             max_depth: r.max_depth,
             direction,
             line_sampling,
@@ -301,6 +314,45 @@ fn emitter_equiangular_plan(
     thick
 }
 
+/// The samples per pixel that train the guide before the render with `guiding = "on"`: a
+/// sixteenth of the scene's spp, 1 to 4, where paths continue (max_depth >= 2) through
+/// something that scatters (surfaces, or a medium with albedo) and something emits; none
+/// with "off", "auto" (measured: it pays on the showcase alone) or `direction_sampling =
+/// "bsdf"`.
+fn guide_training(
+    scene: &Scene,
+    lights: &[usize],
+    medium: Option<&MediumPlan>,
+    notes: &mut Vec<String>,
+) -> Option<u32> {
+    let r = &scene.render;
+    let choice = r.guiding;
+    if choice == GuidingChoice::Off || r.direction_sampling == DirectionSamplingChoice::Bsdf {
+        return None;
+    }
+    let scatters = !scene.accel.is_empty() || medium.is_some_and(|m| m.scatters);
+    let lit =
+        !lights.is_empty() || scene.environment.max_element() > 0.0 || !scene.emitters.is_empty();
+    if r.max_depth < 2 || !scatters || !lit {
+        if choice == GuidingChoice::On {
+            notes.push(
+                "guiding = \"on\" with max_depth 1 or nothing to scatter or no light: no guide"
+                    .into(),
+            );
+        }
+        return None;
+    }
+    match choice {
+        GuidingChoice::On => Some((r.spp / 16).clamp(1, 4)),
+        // Measured (docs/PERFORMANCE.md): 1.2x on the showcase's median, a loss on every
+        // other scene of scenes/ and scenes/bench; no rule tells them apart yet.
+        _ => {
+            notes.push("guiding: off (auto; \"on\" learns directions before the render)".into());
+            None
+        }
+    }
+}
+
 /// The box holding everything a light can light: the surfaces, and the medium (its bounds,
 /// or all of space); None when the scene holds nothing.
 fn lit_region(scene: &Scene) -> Option<(glam::DVec3, glam::DVec3)> {
@@ -342,15 +394,73 @@ fn lit_region(scene: &Scene) -> Option<(glam::DVec3, glam::DVec3)> {
 /// the direction mixture to aim at it.
 pub const MIXTURE_MIN_DEPTH: f64 = 0.4;
 
-/// Where the direction mixture pays: a light inside or near a scattering medium (the
-/// medium's bounds grown by a tenth of their diagonal; an unbounded medium holds every
-/// light), and paths long enough to gather light after a continuation (max_depth >= 2).
+/// The direction mixture: the lights aimed at ([`aimed_lights`]) and the footprints
+/// ([`footprint_lights`]); None when there are neither.
 fn direction_plan(
     scene: &Scene,
     lights: &[usize],
     medium: Option<&MediumPlan>,
     notes: &mut Vec<String>,
 ) -> Option<DirectionPlan> {
+    let aimed = aimed_lights(scene, lights, medium, notes).unwrap_or_default();
+    let mut footprints = footprint_lights(scene, lights, &aimed, notes);
+    if aimed.is_empty() && footprints.is_empty() {
+        return None;
+    }
+    Footprint::shares(&mut footprints, &scene.lights);
+    Some(DirectionPlan {
+        bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
+        lights: aimed,
+        footprints,
+        guide: None,
+    })
+}
+
+/// The footprints of the mixture, where a path can continue from a vertex to a lit surface
+/// and gather there (surfaces, max_depth >= 2): with `lit_surface_sampling = "on"` every
+/// point and spot light; with "auto" those of them the mixture aims at (`aimed`: lights in
+/// fog thick enough, where the footprints were measured to pay, docs/PERFORMANCE.md);
+/// none with "off" or `direction_sampling = "bsdf"`.
+fn footprint_lights(
+    scene: &Scene,
+    lights: &[usize],
+    aimed: &[usize],
+    notes: &mut Vec<String>,
+) -> Vec<Footprint> {
+    let choice = scene.render.lit_surface_sampling;
+    if choice == LitSurfaceSamplingChoice::Off
+        || scene.render.direction_sampling == DirectionSamplingChoice::Bsdf
+    {
+        return Vec::new();
+    }
+    if scene.accel.is_empty() || scene.render.max_depth < 2 {
+        if choice == LitSurfaceSamplingChoice::On {
+            notes.push(
+                "lit_surface_sampling = \"on\" without surfaces or with max_depth 1: no lit surface to aim at".into(),
+            );
+        }
+        return Vec::new();
+    }
+    let candidates = if choice == LitSurfaceSamplingChoice::On {
+        lights
+    } else {
+        aimed
+    };
+    candidates
+        .iter()
+        .filter_map(|&i| Footprint::of(i, &scene.lights[i]))
+        .collect()
+}
+
+/// Where aiming at the lights pays: a light inside or near a scattering medium (the
+/// medium's bounds grown by a tenth of their diagonal; an unbounded medium holds every
+/// light), and paths long enough to gather light after a continuation (max_depth >= 2).
+fn aimed_lights(
+    scene: &Scene,
+    lights: &[usize],
+    medium: Option<&MediumPlan>,
+    notes: &mut Vec<String>,
+) -> Option<Vec<usize>> {
     let choice = scene.render.direction_sampling;
     if choice == DirectionSamplingChoice::Bsdf {
         return None;
@@ -373,10 +483,7 @@ fn direction_plan(
             );
             return None;
         }
-        return Some(DirectionPlan {
-            bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
-            lights: aimable,
-        });
+        return Some(aimable);
     }
     // auto
     let scattering = medium.is_some_and(|m| m.scatters);
@@ -427,11 +534,7 @@ fn direction_plan(
     if thick.is_empty() {
         return None;
     }
-    let near = thick;
-    Some(DirectionPlan {
-        bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
-        lights: near,
-    })
+    Some(thick)
 }
 
 impl fmt::Display for Plan {
@@ -479,10 +582,29 @@ impl fmt::Display for Plan {
         match &self.direction {
             Some(d) => writeln!(
                 f,
-                "  directions: mixture, BSDF/phase {} and aimed at lights {:?} (one-sample balance heuristic)",
-                d.bsdf_fraction, d.lights
+                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}, at the surfaces lit by lights {:?} (one-sample balance heuristic)",
+                d.bsdf_fraction,
+                d.lights,
+                d.footprints.iter().map(|f| f.light).collect::<Vec<_>>()
             )?,
             None => writeln!(f, "  directions: BSDF/phase sampling alone")?,
+        }
+        match (
+            self.guide_training,
+            self.direction.as_ref().and_then(|d| d.guide.as_ref()),
+        ) {
+            (Some(spp), Some(g)) => {
+                let (trained, cells) = g.coverage();
+                writeln!(
+                    f,
+                    "  guiding: directions learnt from {spp} spp before the render, {trained} of {cells} cells"
+                )?
+            }
+            (Some(spp), None) => writeln!(
+                f,
+                "  guiding: directions learnt from {spp} spp before the render"
+            )?,
+            (None, _) => {}
         }
         for n in &self.notes {
             writeln!(f, "  skip: {n}")?;

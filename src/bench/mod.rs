@@ -15,6 +15,8 @@
 //! | `medium_sampling` | `auto`, `free_flight`, `equiangular`, `mis` |
 //! | `line_sampling` | `auto`, `uniform`, `solid_angle` |
 //! | `direction_sampling` | `auto`, `bsdf`, `mixture` |
+//! | `lit_surface_sampling` | `auto`, `off`, `on` |
+//! | `guiding` | `auto`, `off`, `on` |
 //! | `medium_split` | `auto`, `camera`, `none` |
 //! | `emitter_equiangular` | `auto`, `on`, `off` |
 //! | `march_step` | metres, > 0 |

@@ -2,6 +2,8 @@
 //! (scene, plan, pixel, sample index).
 
 pub mod direction;
+pub mod footprint;
+pub mod guide;
 pub mod path;
 pub mod raster;
 pub mod surface;

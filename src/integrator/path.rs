@@ -23,7 +23,11 @@
 //!   uniform environment, the latter with MIS against the continuation).
 //! - `continue_from_medium`, `continue_from_surface`: the continuation direction, from the
 //!   phase function or BRDF, or from their mixture with densities aimed at the lights
-//!   (`direction_sampling`, integrator::direction), weighted by f / p_mix.
+//!   (`direction_sampling`, integrator::direction) and aimed at the surfaces the lights
+//!   light (`lit_surface_sampling`, integrator::footprint), weighted by f / p_mix. A
+//!   footprint's density needs the direction's first hit: with footprints in the mixture
+//!   the weight waits in `deferred` until the next segment's closest hit is found
+//!   (`resolve_deferred`).
 //! - `escape`: a ray that leaves sees the environment (through the medium: free flight
 //!   or the split did the attenuation).
 //! - Emitting surfaces: at a surface the emitting triangles are sampled too (one point,
@@ -39,6 +43,8 @@ use glam::{DVec3, Vec3};
 
 use super::SurfacePoint;
 use super::direction::Aims;
+use super::footprint;
+use super::guide::{self, Record};
 use crate::geometry::Ray;
 use crate::light::emitters::emitted;
 use crate::light::line::TowardRay;
@@ -292,6 +298,21 @@ pub fn radiance(
     Path::new(scene, plan, ray, rng, c, None).run()
 }
 
+/// [`radiance`], recording each continuation for the guide's training (integrator::guide):
+/// where it left from, its direction and the radiance it then brought, over its density.
+pub fn radiance_training(
+    scene: &Scene,
+    plan: &Plan,
+    ray: Ray,
+    rng: &mut SampleRng,
+    c: &mut Counters,
+    records: &mut Vec<Record>,
+) -> Vec3 {
+    let mut path = Path::new(scene, plan, ray, rng, c, None);
+    path.records = Some(records);
+    path.run()
+}
+
 /// [`radiance`], recording every step of the path in `trace`: the same random numbers in
 /// the same order, so the same value.
 pub fn radiance_traced(
@@ -347,9 +368,37 @@ struct Path<'a, 'r> {
     aims: Aims,
     /// The branch a split camera segment left for later: what lies beyond it.
     pending: Option<Fork>,
+    /// A continuation whose weight waits for the first hit of its ray (footprints).
+    deferred: Option<Deferred>,
+    /// The guide's distribution at the current vertex, if it learnt one there.
+    guide_cdf: Option<&'a [f32; guide::BINS]>,
+    /// Training the guide: the finished records, and the continuations of this branch
+    /// still gathering (vertex, direction, density, radiance so far, throughput after the
+    /// continuation's weight).
+    records: Option<&'r mut Vec<Record>>,
+    open: Vec<(Vec3, Vec3, f64, Vec3, Vec3)>,
     /// The product of the split's weights in beta (T or 1 - T; 1 without a split):
     /// Russian roulette divides it out, so that it does not undo the split.
     split_w: f32,
+}
+
+/// A continuation drawn from a mixture with footprints: its weight f / p_mix needs the
+/// footprints' densities, which need the first surface the ray hits
+/// (integrator::footprint), so it is applied once the ray is traced.
+#[derive(Clone, Copy)]
+struct Deferred {
+    /// The vertex the ray left.
+    x: Vec3,
+    /// f cos at a surface, the phase function at a medium collision.
+    f: Vec3,
+    /// The mixture's density of the direction without the footprints.
+    p_rest: f64,
+    /// The footprints' fraction of the mixture at the vertex.
+    frac: f64,
+    /// The footprint (its index in the plan) and the lit point that drew the direction.
+    drawn: Option<(usize, Vec3)>,
+    /// The shading normal at a surface vertex; None at a medium collision.
+    ns: Option<Vec3>,
 }
 
 /// A path's state at the far end of a split segment.
@@ -394,6 +443,10 @@ impl<'a, 'r> Path<'a, 'r> {
             emitter_coll: None,
             aims: Aims::default(),
             pending: None,
+            deferred: None,
+            guide_cdf: None,
+            records: None,
+            open: Vec::new(),
             split_w: 1.0,
         }
     }
@@ -419,9 +472,12 @@ impl<'a, 'r> Path<'a, 'r> {
         self.note(|| format!("ray o={o} d={d}"));
         'segments: loop {
             let mut sp = self.find_surface();
-            let mut next = match self.vol {
-                Some(vol) => self.through_medium(vol, sp),
-                None => Next::Reach,
+            let mut next = match self.deferred.take() {
+                Some(d) if !self.resolve_deferred(d, sp.as_ref()) => Next::End,
+                _ => match self.vol {
+                    Some(vol) => self.through_medium(vol, sp),
+                    None => Next::Reach,
+                },
             };
             loop {
                 next = match next {
@@ -434,6 +490,7 @@ impl<'a, 'r> Path<'a, 'r> {
                         Some(s) => self.surface_event(&s),
                     },
                     Next::End => {
+                        self.close_records();
                         let Some(f) = self.pending.take() else {
                             break 'segments;
                         };
@@ -721,7 +778,9 @@ impl<'a, 'r> Path<'a, 'r> {
             let p_nee = if nee { p_ff * y.pdf_area } else { 0.0 };
             let p_cont = if cont {
                 let mixing = self.aim_from(x, None);
-                p_ff * self.mixture_pdf(mixing, ph, wi.as_dvec3()) * g
+                let p_dir = self.mixture_pdf(mixing, ph, wi.as_dvec3())
+                    + self.footprint_term(mixing, x, y.p, y.n);
+                p_ff * p_dir * g
             } else {
                 0.0
             };
@@ -863,13 +922,17 @@ impl<'a, 'r> Path<'a, 'r> {
             let p_cont = if last || mode == EmitterSampling::LightOnly {
                 0.0
             } else {
-                ce.p_ff * self.mixture_pdf(mixing, ph, wi)
+                ce.p_ff
+                    * (self.mixture_pdf(mixing, ph, wi)
+                        + self.footprint_term(mixing, p, es.p, es.n))
             };
             power_heuristic3(ce.p_ff * p_point, p_eq * p_point, p_cont)
         } else if last || mode == EmitterSampling::LightOnly {
             1.0
         } else {
-            power_heuristic(f64::from(es.pdf), self.mixture_pdf(mixing, ph, wi))
+            let p_cont =
+                self.mixture_pdf(mixing, ph, wi) + self.footprint_term(mixing, p, es.p, es.n);
+            power_heuristic(f64::from(es.pdf), p_cont)
         };
         let contrib = self.beta * es.le * (ph * w / f64::from(es.pdf)) as f32;
         if contrib.max_element() <= 0.0 {
@@ -892,6 +955,7 @@ impl<'a, 'r> Path<'a, 'r> {
     #[inline(always)]
     fn aim_from(&mut self, c: Vec3, normal: Option<Vec3>) -> Option<&'a DirectionPlan> {
         self.aims.clear();
+        self.guide_cdf = None;
         let dp = self.plan.direction.as_ref()?;
         let lights = &self.scene.lights;
         self.aims.at(
@@ -899,20 +963,188 @@ impl<'a, 'r> Path<'a, 'r> {
             normal.map(Vec3::as_dvec3),
             dp.lights.iter().map(|&i| &lights[i]),
         );
-        (!self.aims.is_empty()).then_some(dp)
+        self.guide_cdf = dp.guide.as_deref().and_then(|g| g.at(c));
+        (!self.aims.is_empty() || !dp.footprints.is_empty() || self.guide_cdf.is_some())
+            .then_some(dp)
     }
 
-    /// The density of a continuation that mixes (`mixing`, with the aims at this vertex)
-    /// the BSDF's or phase function's own density `p_own` with the light-aimed ones; `p_own`
-    /// alone without a mixture.
+    /// The mixture's fractions at this vertex (aims and guide set): the BSDF's or phase
+    /// function's, the light-aimed techniques', the footprints', the guide's. The
+    /// techniques present here share what the BSDF leaves equally.
+    #[inline(always)]
+    fn fractions(&self, dp: &DirectionPlan) -> (f64, f64, f64, f64) {
+        let present = [
+            !self.aims.is_empty(),
+            !dp.footprints.is_empty(),
+            self.guide_cdf.is_some(),
+        ];
+        let n = present.iter().filter(|&&p| p).count();
+        if n == 0 {
+            return (1.0, 0.0, 0.0, 0.0);
+        }
+        let alpha = dp.bsdf_fraction;
+        let share = (1.0 - alpha) / n as f64;
+        let f = |p: bool| if p { share } else { 0.0 };
+        (alpha, f(present[0]), f(present[1]), f(present[2]))
+    }
+
+    /// A direction from the footprints at x: a footprint by share (`u_pick`), a direction
+    /// from its light (`u`), and the first surface point that light ray hits. Returns the
+    /// footprint's index in the plan and the point.
+    #[inline(always)]
+    fn footprint_sample(
+        &mut self,
+        dp: &DirectionPlan,
+        u_pick: f64,
+        u: [f64; 3],
+    ) -> Option<(usize, Vec3)> {
+        let mut acc = 0.0;
+        let mut k = dp.footprints.len() - 1;
+        for (i, f) in dp.footprints.iter().enumerate() {
+            acc += f.share;
+            if u_pick < acc {
+                k = i;
+                break;
+            }
+        }
+        self.c.closest += 1;
+        let y = dp.footprints[k].sample_point(self.scene, u[0], u[1])?;
+        Some((k, y))
+    }
+
+    /// sum_j share_j p_j(w) over the footprints, for the direction from x whose first hit
+    /// is y (geometric normal n); `drawn`, the footprint that drew y, is known to light it.
+    #[inline(always)]
+    fn footprint_pdf(
+        &mut self,
+        dp: &DirectionPlan,
+        x: Vec3,
+        y: Vec3,
+        n: Vec3,
+        drawn: Option<usize>,
+    ) -> f64 {
+        let mut sum = 0.0;
+        for (j, f) in dp.footprints.iter().enumerate() {
+            let p = f.density(x.as_dvec3(), y.as_dvec3(), n.as_dvec3());
+            if p > 0.0
+                && (drawn == Some(j) || {
+                    self.c.closest += 1;
+                    f.lights_first(self.scene, y)
+                })
+            {
+                sum += f.share * p;
+            }
+        }
+        sum
+    }
+
+    /// Training the guide: a continuation from x towards w drawn with density pdf, its
+    /// weight applied (before Russian roulette, which divides the throughput by its own
+    /// probability: the estimate stays unbiased).
+    #[inline(always)]
+    fn record_continuation(&mut self, x: Vec3, w: Vec3, pdf: f64) {
+        if self.records.is_some() {
+            self.open.push((x, w, pdf, self.l, self.beta));
+        }
+    }
+
+    /// Training the guide: the branch ended, so each of its continuations has gathered all
+    /// it will: the radiance it brought is the radiance gathered since, over the throughput
+    /// after its weight (the mean over the channels the throughput carries).
+    fn close_records(&mut self) {
+        let Some(out) = self.records.as_deref_mut() else {
+            return;
+        };
+        for (x, w, pdf, l0, beta) in self.open.drain(..) {
+            let dl = self.l - l0;
+            let (mut sum, mut n) = (0.0f32, 0u32);
+            for k in 0..3 {
+                if beta[k] > 0.0 {
+                    sum += dl[k] / beta[k];
+                    n += 1;
+                }
+            }
+            if n > 0 && pdf > 0.0 && pdf.is_finite() {
+                out.push(Record {
+                    x,
+                    w,
+                    value: (f64::from(sum / n as f32) / pdf) as f32,
+                });
+            }
+        }
+    }
+
+    /// Applies a deferred continuation's weight now that its ray found `sp` (or nothing):
+    /// fails a footprint's sample whose ray hit something other than the drawn point, adds
+    /// the footprints' density to p_mix, sets the previous vertex's pdf, plays Russian
+    /// roulette. False when the path ends.
+    #[inline(always)]
+    fn resolve_deferred(&mut self, d: Deferred, sp: Option<&SurfacePoint>) -> bool {
+        let Some(dp) = self.plan.direction.as_ref() else {
+            return false;
+        };
+        if let Some((_, y)) = d.drawn
+            && !sp.is_some_and(|s| footprint::reached(s.p, y, d.x))
+        {
+            self.note(|| "the lit point drawn is not the ray's first hit: the path ends".into());
+            return false;
+        }
+        let p_f = match sp {
+            Some(s) => self.footprint_pdf(dp, d.x, s.p, s.ng, d.drawn.map(|(j, _)| j)),
+            None => 0.0,
+        };
+        let p_mix = d.p_rest + d.frac * p_f;
+        if !(p_mix > 0.0) {
+            return false;
+        }
+        // p_mix is +inf only exactly at a light: the weight is then 0.
+        self.beta *= d.f * (1.0 / p_mix) as f32;
+        self.prev = match d.ns {
+            Some(ns) => Prev::Surface(p_mix, ns),
+            None => Prev::Medium(p_mix),
+        };
+        self.record_continuation(d.x, self.ray.d, p_mix);
+        self.note(|| format!("continuation weighed at its hit: footprints {p_f}, p_mix {p_mix}"));
+        if self.beta.max_element() <= 0.0 {
+            return false;
+        }
+        matches!(self.roulette(), Next::Trace)
+    }
+
+    /// The density of a continuation that mixes (`mixing`, with the aims and the guide at
+    /// this vertex) the BSDF's or phase function's own density `p_own` with the light-aimed
+    /// ones and the guide's (not the footprints': see `footprint_term`); `p_own` alone
+    /// without a mixture.
     #[inline(always)]
     fn mixture_pdf(&self, mixing: Option<&DirectionPlan>, p_own: f64, wi: DVec3) -> f64 {
         match mixing {
             None => p_own,
             Some(dp) => {
-                let alpha = dp.bsdf_fraction;
-                alpha * p_own + (1.0 - alpha) * self.aims.pdf(wi)
+                let (own, aims, _, guided) = self.fractions(dp);
+                let p_aims = if aims > 0.0 {
+                    aims * self.aims.pdf(wi)
+                } else {
+                    0.0
+                };
+                let p_guide = match self.guide_cdf {
+                    Some(cdf) if guided > 0.0 => guided * f64::from(guide::pdf(cdf, wi.as_vec3())),
+                    _ => 0.0,
+                };
+                own * p_own + p_aims + p_guide
             }
+        }
+    }
+
+    /// The footprints' part of the continuation's density towards a point q (normal n) that
+    /// the vertex x sees first (a next-event sample's point): 0 without footprints.
+    #[inline(always)]
+    fn footprint_term(&mut self, mixing: Option<&DirectionPlan>, x: Vec3, q: Vec3, n: Vec3) -> f64 {
+        match mixing {
+            Some(dp) if !dp.footprints.is_empty() => {
+                let (_, _, frac, _) = self.fractions(dp);
+                frac * self.footprint_pdf(dp, x, q, n, None)
+            }
+            _ => 0.0,
         }
     }
 
@@ -933,27 +1165,59 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let alpha = dp.bsdf_fraction;
-                let wi = if u_pick < alpha {
+                let (own, aims, foot, guided) = self.fractions(dp);
+                let mut drawn = None;
+                let wi = if u_pick < own {
                     phase::hg_sample(d, g, u[0], u[1]).0
-                } else {
-                    let Some(wi) = self.aims.sample((u_pick - alpha) / (1.0 - alpha), u) else {
+                } else if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
+                    let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
                         return Next::End;
                     };
                     wi
+                } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
+                    let cdf = self.guide_cdf.expect("a guided fraction has a cell");
+                    let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
+                    guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32).as_dvec3()
+                } else {
+                    let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
+                    else {
+                        self.note(|| "the footprint's light ray hit nothing: the path ends".into());
+                        return Next::End;
+                    };
+                    drawn = Some((k, y));
+                    let Some(wi) = (y - p).try_normalize() else {
+                        return Next::End;
+                    };
+                    wi.as_dvec3()
                 };
                 let ph = phase::hg_eval(wi.dot(d), g);
+                let p_rest = self.mixture_pdf(mixing, ph, wi);
+                if foot > 0.0 {
+                    self.ray = Ray::new(p, wi.as_vec3());
+                    self.prev_p = p;
+                    self.deferred = Some(Deferred {
+                        x: p,
+                        f: Vec3::splat(ph as f32),
+                        p_rest,
+                        frac: foot,
+                        drawn,
+                        ns: None,
+                    });
+                    let nd = self.ray.d;
+                    self.note(|| format!("continuation (weighed at its hit): ray d={nd}"));
+                    return Next::Trace;
+                }
                 // p_mix is +inf only exactly at a light: the weight is then 0.
-                let p_mix = self.mixture_pdf(mixing, ph, wi);
-                let weight = ph / p_mix;
+                let weight = ph / p_rest;
                 self.beta *= weight as f32;
-                self.note(|| format!("direction mixture: phase {ph}, p_mix {p_mix}"));
-                (wi, p_mix)
+                self.note(|| format!("direction mixture: phase {ph}, p_mix {p_rest}"));
+                (wi, p_rest)
             }
         };
         self.ray = Ray::new(p, wi.as_vec3());
         self.prev = Prev::Medium(pdf);
         self.prev_p = p;
+        self.record_continuation(p, self.ray.d, pdf);
         let nd = self.ray.d;
         self.note(|| format!("continuation: ray d={nd}"));
         if self.beta.max_element() <= 0.0 {
@@ -1123,10 +1387,11 @@ impl<'a, 'r> Path<'a, 'r> {
             return;
         }
         let w = match mode {
-            EmitterSampling::Mis => power_heuristic(
-                f64::from(es.pdf),
-                self.continuation_pdf(sp, wo, es.wi, mixing),
-            ) as f32,
+            EmitterSampling::Mis => {
+                let p_cont = self.continuation_pdf(sp, wo, es.wi, mixing)
+                    + self.footprint_term(mixing, sp.p, es.p, es.n);
+                power_heuristic(f64::from(es.pdf), p_cont) as f32
+            }
             _ => 1.0,
         };
         self.c.shadow += 1;
@@ -1242,6 +1507,8 @@ impl<'a, 'r> Path<'a, 'r> {
         mixing: Option<&DirectionPlan>,
     ) -> Next {
         let material = self.scene.materials[sp.material as usize].at(sp.uv);
+        let mut drawn = None;
+        let mut deferred_frac = 0.0;
         let (wi, f, pdf) = match mixing {
             None => {
                 let u_lobe = self.rng.f32();
@@ -1255,22 +1522,38 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let alpha = dp.bsdf_fraction;
-                let wi = if u_pick < alpha {
-                    let u_lobe = (u_pick / alpha) as f32;
+                let (own, aims, foot, guided) = self.fractions(dp);
+                let wi = if u_pick < own {
+                    let u_lobe = (u_pick / own) as f32;
                     let u_dir = [u[0] as f32, u[1] as f32];
                     let Some(bs) = material.sample(wo, sp.ns, u_lobe, u_dir) else {
                         self.note(|| "no BRDF sample: the path ends".into());
                         return Next::End;
                     };
                     bs.wi
-                } else {
-                    let Some(wi) = self.aims.sample((u_pick - alpha) / (1.0 - alpha), u) else {
+                } else if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
+                    let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
                         return Next::End;
                     };
                     wi.as_vec3()
+                } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
+                    let cdf = self.guide_cdf.expect("a guided fraction has a cell");
+                    let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
+                    guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32)
+                } else {
+                    let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
+                    else {
+                        self.note(|| "the footprint's light ray hit nothing: the path ends".into());
+                        return Next::End;
+                    };
+                    drawn = Some((k, y));
+                    let Some(wi) = (y - sp.p).try_normalize() else {
+                        return Next::End;
+                    };
+                    wi
                 };
                 let f = material.eval(wo, wi, sp.ns);
+                deferred_frac = foot;
                 (wi, f, self.continuation_pdf(sp, wo, wi, mixing))
             }
         };
@@ -1279,11 +1562,35 @@ impl<'a, 'r> Path<'a, 'r> {
             self.note(|| "continuation below the surface or of zero BRDF: the path ends".into());
             return Next::End;
         }
+        if deferred_frac > 0.0 {
+            if self.events == self.plan.max_depth
+                && !self.plan.has_environment
+                && self.plan.emitters.is_none()
+            {
+                // As below: nothing left for the last event's continuation to find.
+                return Next::End;
+            }
+            self.prev = Prev::Surface(pdf, sp.ns);
+            self.prev_p = sp.p;
+            self.ray = sp.spawn(wi);
+            self.deferred = Some(Deferred {
+                x: sp.p,
+                f: f * cos,
+                p_rest: pdf,
+                frac: deferred_frac,
+                drawn,
+                ns: Some(sp.ns),
+            });
+            let (o, d) = (self.ray.o, self.ray.d);
+            self.note(|| format!("continuation (weighed at its hit): ray o={o} d={d}"));
+            return Next::Trace;
+        }
         // pdf is +inf only exactly at a light: the weight is then 0.
         self.beta *= f * (f64::from(cos) / pdf) as f32;
         self.prev = Prev::Surface(pdf, sp.ns);
         self.prev_p = sp.p;
         self.ray = sp.spawn(wi);
+        self.record_continuation(sp.p, wi, pdf);
         let (o, d) = (self.ray.o, self.ray.d);
         self.note(|| format!("continuation (pdf {pdf}): ray o={o} d={d}"));
         if self.beta.max_element() <= 0.0 {

@@ -38,12 +38,13 @@ pub struct EmitterSample {
     pub wi: Vec3,
     /// The emitting point.
     pub p: Vec3,
+    /// The emitting triangle's unit front normal.
+    pub n: Vec3,
     /// Emitted radiance towards the shading point.
     pub le: Vec3,
     /// The solid-angle pdf of wi (finite and positive).
     pub pdf: f32,
-    /// The emitting triangle's front normal (unit) and sidedness.
-    pub n: Vec3,
+    /// The emitting triangle's sidedness.
     pub two_sided: bool,
     /// The pdf per unit area (m^-2) of the emitting point: P(triangle) / area.
     pub pdf_area: f64,

@@ -49,6 +49,24 @@ pub enum DirectionSamplingChoice {
     Mixture,
 }
 
+/// Whether continuations are also aimed at the surfaces that point and spot lights light
+/// directly (integrator::footprint).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LitSurfaceSamplingChoice {
+    Auto,
+    Off,
+    On,
+}
+
+/// Whether continuations are also drawn from directions learnt before the render
+/// (integrator::guide).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GuidingChoice {
+    Auto,
+    Off,
+    On,
+}
+
 /// How a ray segment through a scattering medium chooses between its collision and what
 /// lies beyond it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -105,6 +123,20 @@ pub const DIRECTION_SAMPLING_CHOICES: &[(&str, DirectionSamplingChoice)] = &[
     ("mixture", DirectionSamplingChoice::Mixture),
 ];
 
+/// The words of `lit_surface_sampling` and what they mean.
+pub const LIT_SURFACE_SAMPLING_CHOICES: &[(&str, LitSurfaceSamplingChoice)] = &[
+    ("auto", LitSurfaceSamplingChoice::Auto),
+    ("off", LitSurfaceSamplingChoice::Off),
+    ("on", LitSurfaceSamplingChoice::On),
+];
+
+/// The words of `guiding` and what they mean.
+pub const GUIDING_CHOICES: &[(&str, GuidingChoice)] = &[
+    ("auto", GuidingChoice::Auto),
+    ("off", GuidingChoice::Off),
+    ("on", GuidingChoice::On),
+];
+
 /// The words of `medium_split` and what they mean.
 pub const MEDIUM_SPLIT_CHOICES: &[(&str, MediumSplitChoice)] = &[
     ("auto", MediumSplitChoice::Auto),
@@ -147,6 +179,8 @@ pub struct RenderDesc {
     pub medium_sampling: MediumSamplingChoice,
     pub line_sampling: LineSamplingChoice,
     pub direction_sampling: DirectionSamplingChoice,
+    pub lit_surface_sampling: LitSurfaceSamplingChoice,
+    pub guiding: GuidingChoice,
     pub medium_split: MediumSplitChoice,
     pub emitter_equiangular: EmitterEquiangularChoice,
 }
@@ -165,6 +199,8 @@ impl Default for RenderDesc {
             medium_sampling: MediumSamplingChoice::Auto,
             line_sampling: LineSamplingChoice::Auto,
             direction_sampling: DirectionSamplingChoice::Auto,
+            lit_surface_sampling: LitSurfaceSamplingChoice::Auto,
+            guiding: GuidingChoice::Auto,
             medium_split: MediumSplitChoice::Auto,
             emitter_equiangular: EmitterEquiangularChoice::Auto,
         }
@@ -183,6 +219,8 @@ const RENDER_KEYS: &[&str] = &[
     "medium_sampling",
     "line_sampling",
     "direction_sampling",
+    "lit_surface_sampling",
+    "guiding",
     "medium_split",
     "emitter_equiangular",
 ];
@@ -216,6 +254,12 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             d.direction_sampling,
             DIRECTION_SAMPLING_CHOICES,
         )?,
+        lit_surface_sampling: t.choice(
+            "lit_surface_sampling",
+            d.lit_surface_sampling,
+            LIT_SURFACE_SAMPLING_CHOICES,
+        )?,
+        guiding: t.choice("guiding", d.guiding, GUIDING_CHOICES)?,
         medium_split: t.choice("medium_split", d.medium_split, MEDIUM_SPLIT_CHOICES)?,
         emitter_equiangular: t.choice(
             "emitter_equiangular",
