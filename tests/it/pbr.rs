@@ -1371,4 +1371,32 @@ fn equiangular_samples_towards_an_emitting_square_in_fog_alone_and_in_mis() {
         z_between(&a, &b),
         4.0,
     );
+    // And over the floor, with a square that reflects too (albedo 0.5), both of which the
+    // point light lights: the mixture aims continuations at those footprints too, the
+    // square included, and every weight takes their density.
+    let footprint = |on: &str| {
+        let text = fog_emitter_text(3).replace("albedo = 0.0", "albedo = 0.5").replace(
+            "[render]",
+            &format!(
+                "[render]\ndirection_sampling = \"mixture\"\nlit_surface_sampling = \"on\"\nemitter_equiangular = \"{on}\""
+            ),
+        );
+        scene(&format!(
+            "{text}[[light]]\nkind = \"point\"\nposition = [1.0, 0.0, 0.0]\nintensity = 0.5\n[[material]]\nname = \"floor\"\nalbedo = 0.7\n[[object]]\nshape = \"plane\"\nscale = 2.0\ntranslate = [0.0, -0.4, 0.0]\nmaterial = \"floor\"\n"
+        ))
+    };
+    let (fp_on, fp_off) = (footprint("on"), footprint("off"));
+    assert!(
+        Plan::of(&fp_on)
+            .direction
+            .is_some_and(|d| !d.footprints.is_empty())
+    );
+    assert_z(
+        "fog over a lit floor, footprints in the mixture, equiangular towards the emitter on against off",
+        z_between(
+            &ray_stats(&fp_on, &rays, 4000),
+            &ray_stats(&fp_off, &rays, 4000),
+        ),
+        4.0,
+    );
 }
