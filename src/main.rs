@@ -27,7 +27,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Render a scene to OUT.exr (linear, with variance and AOVs) and OUT.png.
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Compare an image against a reference: metrics, heatmap, CI thresholds.
     Compare(verity::compare::CompareArgs),
     /// Name the shader mistake that explains a rasterizer's screenshot of a scene
@@ -68,7 +68,8 @@ struct BenchArgs {
     #[arg(long, value_name = "N", default_value_t = 4096)]
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
-    /// medium_sampling, line_sampling, march_step); repeat for more. Default: a set per scene.
+    /// medium_sampling, line_sampling, direction_sampling, medium_split,
+    /// emitter_equiangular, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.
@@ -184,6 +185,10 @@ struct RenderArgs {
     /// lies beyond it (overrides [render] medium_split): auto, camera, none.
     #[arg(long, value_name = "NAME")]
     medium_split: Option<String>,
+    /// Equiangular samples towards the emitting surfaces along segments through a
+    /// scattering medium (overrides [render] emitter_equiangular): auto, on, off.
+    #[arg(long, value_name = "NAME")]
+    emitter_equiangular: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -255,9 +260,9 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 /// The estimator flags, which override the [render] keys of the same names.
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
-        DIRECTION_SAMPLING_CHOICES, GUIDING_CHOICES, LINE_SAMPLING_CHOICES,
-        LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES,
-        TRANSMITTANCE_CHOICES, pick,
+        DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES,
+        LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
+        MEDIUM_SPLIT_CHOICES, TRANSMITTANCE_CHOICES, pick,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -287,6 +292,11 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     if let Some(m) = &a.medium_split {
         desc.render.medium_split =
             pick("--medium-split", m, MEDIUM_SPLIT_CHOICES).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(e) = &a.emitter_equiangular {
+        desc.render.emitter_equiangular =
+            pick("--emitter-equiangular", e, EMITTER_EQUIANGULAR_CHOICES)
+                .map_err(anyhow::Error::msg)?;
     }
     if let Some(step) = a.march_step {
         if !(step > 0.0 && step.is_finite()) {

@@ -10,8 +10,8 @@ use crate::light::LineSampling;
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, GuidingChoice, LineSamplingChoice, LitSurfaceSamplingChoice,
-    MediumSamplingChoice, MediumSplitChoice, TransmittanceChoice,
+    DirectionSamplingChoice, EmitterEquiangularChoice, GuidingChoice, LineSamplingChoice,
+    LitSurfaceSamplingChoice, MediumSamplingChoice, MediumSplitChoice, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -91,6 +91,10 @@ pub struct Plan {
     pub has_surfaces: bool,
     /// None: no surface emits, no emission code runs. Otherwise how emitters are gathered.
     pub emitters: Option<EmitterSampling>,
+    /// Equiangular samples towards the emitting triangles on every segment through the
+    /// scattering medium (`emitter_equiangular`), weighted by the power heuristic against
+    /// the collision's next-event estimation of them and the continuation that hits them.
+    pub emitter_equiangular: bool,
     /// The samples per pixel of the guide's training before the render (`guiding`;
     /// integrator::guide), or None: no guide.
     pub guide_training: Option<u32>,
@@ -222,6 +226,8 @@ impl Plan {
             }
         };
         let direction = direction_plan(scene, &lights, medium.as_ref(), &mut notes);
+        let emitter_equiangular =
+            emitter_equiangular_plan(scene, emitters, medium.as_ref(), &mut notes);
         let guide_training = guide_training(scene, &lights, medium.as_ref(), &mut notes);
         Plan {
             guide_training,
@@ -234,9 +240,78 @@ impl Plan {
             has_environment,
             has_surfaces,
             emitters,
+            emitter_equiangular,
             notes,
         }
     }
+}
+
+/// The least optical depth, at an emitting triangle's own density over its distance from
+/// the eye, for `emitter_equiangular = "auto"` to aim at the emitters.
+pub const EMITTER_EQUIANGULAR_MIN_DEPTH: f64 = 0.02;
+
+/// Where the emitters' equiangular technique runs: never without emitting triangles or a
+/// scattering medium; with `"auto"`, where an emitting triangle is inside the medium (its
+/// bounding box meets the medium's bounds; an unbounded medium holds every triangle) and
+/// the fog there has optical depth at least [`EMITTER_EQUIANGULAR_MIN_DEPTH`] over the
+/// triangle's distance from the eye.
+fn emitter_equiangular_plan(
+    scene: &Scene,
+    emitters: Option<EmitterSampling>,
+    medium: Option<&MediumPlan>,
+    notes: &mut Vec<String>,
+) -> bool {
+    let choice = scene.render.emitter_equiangular;
+    if emitters.is_none() || scene.emitters.is_empty() || choice == EmitterEquiangularChoice::Off {
+        return false;
+    }
+    let Some(vol) = scene
+        .volume
+        .as_ref()
+        .filter(|_| medium.is_some_and(|m| m.scatters))
+    else {
+        return false;
+    };
+    if choice == EmitterEquiangularChoice::On {
+        return true;
+    }
+    // Measured (docs/PERFORMANCE.md, scenes/emitter_fog.toml and variants of it): with the
+    // panel inside the fog the technique reached the same error 2.3x to 17x sooner, from
+    // optical depth 0.037 (over the panel's distance from the eye) up; at 0.011 it was
+    // 0.95x, and with the panel above a layer of fog 0.68x. The threshold lies between
+    // those measurements, not derived from them.
+    let eye = scene.camera.eye();
+    let (mut inside, mut thick) = (false, false);
+    for t in &scene.emitters.triangles {
+        let (a, b, c) = (
+            t.p0.as_dvec3(),
+            (t.p0 + t.e1).as_dvec3(),
+            (t.p0 + t.e2).as_dvec3(),
+        );
+        let meets = match vol.bounds() {
+            None => true,
+            Some((lo, hi)) => a.min(b).min(c).cmple(hi).all() && a.max(b).max(c).cmpge(lo).all(),
+        };
+        if !meets {
+            continue;
+        }
+        inside = true;
+        let centre = (a + b + c) / 3.0;
+        if vol.envelope(centre.y) * (centre - eye).length() >= EMITTER_EQUIANGULAR_MIN_DEPTH {
+            thick = true;
+            break;
+        }
+    }
+    if !inside {
+        notes.push(
+            "no emitting surface inside the medium: no equiangular samples towards emitters".into(),
+        );
+    } else if !thick {
+        notes.push(format!(
+            "emitting surfaces in fog thinner than optical depth {EMITTER_EQUIANGULAR_MIN_DEPTH} over their distance from the eye: no equiangular samples towards them"
+        ));
+    }
+    thick
 }
 
 /// The samples per pixel that train the guide before the render with `guiding = "on"`: a
@@ -477,7 +552,15 @@ impl fmt::Display for Plan {
             self.line_sampling
         )?;
         if let Some(e) = self.emitters {
-            writeln!(f, "  emitting surfaces: {e:?}")?;
+            writeln!(
+                f,
+                "  emitting surfaces: {e:?}{}",
+                if self.emitter_equiangular {
+                    ", and equiangular samples towards them on segments through the medium"
+                } else {
+                    ""
+                }
+            )?;
         }
         match &self.medium {
             Some(m) => writeln!(

@@ -6,9 +6,9 @@ use serde::Serialize;
 
 use crate::SceneDesc;
 use crate::scene::desc::{
-    DIRECTION_SAMPLING_CHOICES, GUIDING_CHOICES, LINE_SAMPLING_CHOICES,
-    LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc,
-    TRANSMITTANCE_CHOICES,
+    DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES,
+    LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
+    MEDIUM_SPLIT_CHOICES, RenderDesc, TRANSMITTANCE_CHOICES,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -83,6 +83,9 @@ impl BenchConfig {
                 }
                 "guiding" => r.guiding = pick(k, v, GUIDING_CHOICES)?,
                 "medium_split" => r.medium_split = pick(k, v, MEDIUM_SPLIT_CHOICES)?,
+                "emitter_equiangular" => {
+                    r.emitter_equiangular = pick(k, v, EMITTER_EQUIANGULAR_CHOICES)?
+                }
                 "march_step" => {
                     let step: f64 = v
                         .parse()
@@ -93,7 +96,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular or march_step"
                 ),
             }
         }
@@ -111,7 +114,8 @@ impl BenchConfig {
 }
 
 /// The configurations worth comparing on a scene: auto, the free-flight baselines, each
-/// distance sampler, and both line samplers when there is a line light.
+/// distance sampler, the emitters' equiangular samples on and off when something emits in
+/// a medium, and both line samplers when there is a line light.
 pub fn default_configs(desc: &SceneDesc) -> Vec<BenchConfig> {
     let mut c = vec![BenchConfig::new("auto", &[])];
     if let Some(m) = desc.medium.as_ref().filter(|m| m.density > 0.0) {
@@ -129,6 +133,22 @@ pub fn default_configs(desc: &SceneDesc) -> Vec<BenchConfig> {
                 &format!("{s}+{t}"),
                 &[("medium_sampling", s), ("transmittance", t)],
             ));
+        }
+        let emits = desc
+            .materials
+            .iter()
+            .any(|m| m.emission.max_element() > 0.0)
+            || desc
+                .imports
+                .iter()
+                .any(|i| i.data.materials.iter().any(|m| m.emits()));
+        if emits {
+            for on in ["on", "off"] {
+                c.push(BenchConfig::new(
+                    &format!("emitter_equiangular_{on}"),
+                    &[("emitter_equiangular", on)],
+                ));
+            }
         }
         if !closed {
             c.push(BenchConfig::new(
@@ -174,6 +194,13 @@ mod tests {
         assert!(BenchConfig::parse("x:transmittance=fast").is_err());
         assert!(BenchConfig::parse("x:march_step=-1").is_err());
         assert!(BenchConfig::parse("no_colon").is_err());
+        let e = BenchConfig::parse("e:emitter_equiangular=off").unwrap();
+        e.apply(&mut r).unwrap();
+        assert_eq!(
+            r.emitter_equiangular,
+            crate::scene::desc::EmitterEquiangularChoice::Off
+        );
+        assert!(BenchConfig::parse("e:emitter_equiangular=mis").is_err());
         assert!(BenchConfig::parse(":transmittance=analytic").is_err());
     }
 }

@@ -18,6 +18,7 @@
 //! | `lit_surface_sampling` | `auto`, `off`, `on` |
 //! | `guiding` | `auto`, `off`, `on` |
 //! | `medium_split` | `auto`, `camera`, `none` |
+//! | `emitter_equiangular` | `auto`, `on`, `off` |
 //! | `march_step` | metres, > 0 |
 //!
 //! | output (in `-o DIR`) | what |
