@@ -433,7 +433,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?}",
         r.width,
         r.height,
         r.spp,
@@ -443,6 +443,11 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.transmittance,
         r.march_step,
         r.medium_sampling,
-        r.line_sampling
+        r.line_sampling,
+        r.direction_sampling,
+        r.lit_surface_sampling,
+        r.guiding,
+        r.medium_split,
+        r.emitter_equiangular
     ) + &raster
 }

@@ -16,12 +16,13 @@
 //! `p_F(w) = p_emit (|n_y . w_s| / d_s^2) (d_x^2 / |n_y . w|)`
 //!
 //! with n_y the geometric normal at y, d_s = |y - light|, d_x = |y - x|. A direction counts
-//! only through the first surface y* that x sees along it: the sample fails (the path ends)
-//! when the continuation's first hit is not y, and for a direction drawn by another
-//! technique the density is p_F at y* when the light's own first hit towards y* is y*
-//! (one query from the light), 0 otherwise (no hit, y* outside the cone or lit only from
-//! behind a culled face). Both tests take the same tolerance, a relative 1e-4 of the
-//! distances. The density is defective (it integrates to the chance that the sample
+//! only through the first surface y* that x sees along it, and one predicate decides for
+//! every technique: p_F(w) is non-zero exactly when y* is lit first by the light (its own
+//! ray towards y* hits nothing before it: one query from the light), y* is inside the cone
+//! and not grazed. A footprint's sample succeeds when the continuation's first hit is the
+//! drawn y and that predicate holds at the hit (so rounding can never give a sample a
+//! density the other techniques would not see); otherwise the path ends. Both tests take
+//! the same slack, 1e-4 of the distance plus the rounding of the point's coordinates. The density is defective (it integrates to the chance that the sample
 //! succeeds), which the one-sample balance heuristic allows: E[f / p_mix] over the mixture
 //! is the integral of f wherever p_mix is the density of the successful samples.
 //!
@@ -41,11 +42,19 @@ use crate::scene::Scene;
 /// point, a light's ray reached a point first.
 pub const TOLERANCE: f32 = 1e-4;
 
+/// The slack of both tests at a point y reached over a distance d: [`TOLERANCE`] of d, and
+/// the rounding of y's coordinates (a hit point's f32 error grows with its coordinates, not
+/// with the distance: a light 5 cm from a wall far from the origin needs this term).
+#[inline]
+fn slack(y: Vec3, d: f32) -> f32 {
+    TOLERANCE * d + 1e-5 * y.abs().max_element()
+}
+
 /// Whether a continuation from x whose first hit is q reached the point y a footprint drew
-/// (within [`TOLERANCE`] of the distance, and the rounding of y's coordinates).
+/// (within [`slack`]).
 #[inline]
 pub fn reached(q: Vec3, y: Vec3, x: Vec3) -> bool {
-    (q - y).length() <= TOLERANCE * (y - x).length() + 1e-6 * y.abs().max_element()
+    (q - y).length() <= slack(y, (y - x).length())
 }
 
 /// The footprint technique of one light.
@@ -141,8 +150,9 @@ impl Footprint {
         if !(d > 0.0) {
             return false;
         }
-        match scene.accel.closest(o, v / d, d * (1.0 + TOLERANCE)) {
-            Some(h) => h.t >= d * (1.0 - TOLERANCE),
+        let e = slack(y, d);
+        match scene.accel.closest(o, v / d, d + e) {
+            Some(h) => h.t >= d - e,
             None => false,
         }
     }

@@ -1094,11 +1094,25 @@ impl<'a, 'r> Path<'a, 'r> {
         let Some(dp) = self.plan.direction.as_ref() else {
             return false;
         };
-        if let Some((_, y)) = d.drawn
-            && !sp.is_some_and(|s| footprint::reached(s.p, y, d.x))
-        {
-            self.note(|| "the lit point drawn is not the ray's first hit: the path ends".into());
-            return false;
+        // A footprint's sample succeeds where its density is non-zero, by the predicate the
+        // other techniques' evaluation uses (integrator::footprint): the ray's first hit is
+        // the drawn point, inside the cone, lit first by the light.
+        if let Some((j, y)) = d.drawn {
+            let f = dp.footprints[j];
+            let ok = sp.is_some_and(|s| {
+                footprint::reached(s.p, y, d.x)
+                    && f.density(d.x.as_dvec3(), s.p.as_dvec3(), s.ng.as_dvec3()) > 0.0
+                    && {
+                        self.c.closest += 1;
+                        f.lights_first(self.scene, s.p)
+                    }
+            });
+            if !ok {
+                self.note(|| {
+                    "the lit point drawn is not the ray's first hit: the path ends".into()
+                });
+                return false;
+            }
         }
         let p_f = match sp {
             Some(s) => self.footprint_pdf(dp, d.x, s.p, s.ng, d.drawn.map(|(j, _)| j)),
@@ -1190,7 +1204,8 @@ impl<'a, 'r> Path<'a, 'r> {
                         .guide_cdf
                         .as_ref()
                         .expect("a guided fraction has a cell");
-                    let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
+                    let u_bin =
+                        (((u_pick - own - aims - foot) / guided) as f32).min(1.0 - f32::EPSILON);
                     guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32).as_dvec3()
                 } else {
                     let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
@@ -1555,7 +1570,8 @@ impl<'a, 'r> Path<'a, 'r> {
                         .guide_cdf
                         .as_ref()
                         .expect("a guided fraction has a cell");
-                    let u_bin = ((u_pick - own - aims - foot) / guided) as f32;
+                    let u_bin =
+                        (((u_pick - own - aims - foot) / guided) as f32).min(1.0 - f32::EPSILON);
                     guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32)
                 } else {
                     let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)

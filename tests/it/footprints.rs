@@ -315,3 +315,79 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
         "{text}"
     );
 }
+
+/// Far from the origin a hit point's rounding exceeds 1e-4 of a short distance: a light 5
+/// cm from a wall must still find the points it lit lit first (the tests' slack holds the
+/// coordinates' rounding), or the other techniques would see no density where the
+/// footprint samples (a bias the review of the fourth session measured at 1% to 8%, before
+/// the slack had its absolute term and the drawn sample had to pass the same test).
+#[test]
+fn points_a_light_lit_stay_lit_first_far_from_the_origin() {
+    // The room's +x wall's centre, 5 cm in, after the rotation (degrees about x, y, z).
+    let m = verity::scene::mesh::object_transform(
+        glam::DVec3::ONE,
+        glam::DVec3::new(10.0, 30.0, 5.0),
+        glam::DVec3::ZERO,
+    );
+    let wall = m
+        .transform_vector3(glam::DVec3::new(1.95, 0.0, 0.0))
+        .as_vec3();
+    for offset in [0.0f32, 100.0, 1e4] {
+        let text = format!(
+            r#"
+[render]
+width = 8
+height = 8
+
+[camera]
+eye = [{o}, 1.0, {o2}]
+target = [{o}, 1.0, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y = 50.0
+
+[[material]]
+name = "grey"
+albedo = 0.5
+
+[[object]]
+shape = "cube"
+material = "grey"
+scale = [-2.0, -1.5, -2.0]
+rotate = [10.0, 30.0, 5.0]
+translate = [{o}, 1.5, 0.0]
+cull_back_faces = true
+
+[[light]]
+kind = "point"
+position = [{lx}, {ly}, {lz}]
+intensity = 1.0
+"#,
+            o = offset,
+            o2 = 1.5,
+            // 5 cm inside the room's +x wall, which the rotation tilts off every axis.
+            lx = offset + wall.x,
+            ly = 1.5 + wall.y,
+            lz = wall.z
+        );
+        let scene = common::scene(&text);
+        let f = Footprint::of(0, &scene.lights[0]).unwrap();
+        let mut rng = verity::math::rng::SampleRng::new(9, 9, 9);
+        let (mut drawn, mut unlit) = (0u32, 0u32);
+        for _ in 0..100_000 {
+            if let Some(y) = f.sample_point(&scene, rng.f64(), rng.f64()) {
+                drawn += 1;
+                if !f.lights_first(&scene, y) {
+                    unlit += 1;
+                }
+            }
+        }
+        assert!(drawn > 90_000, "offset {offset}: {drawn} points drawn");
+        // A few in 1e5 may still fail where the light's second ray slips through the crack
+        // between two triangles at the room's edges: those samples fail for every
+        // technique alike (the same predicate decides), so they cost nothing but the sample.
+        assert!(
+            f64::from(unlit) < 1e-4 * f64::from(drawn),
+            "offset {offset}: {unlit} of {drawn} points the light drew fail its own test"
+        );
+    }
+}
