@@ -285,7 +285,7 @@ impl Aim {
 #[derive(Clone, Debug, Default)]
 pub struct Aims {
     /// (technique, its probability among the aims).
-    aims: Vec<(Aim, f64)>,
+    aims: smallvec::SmallVec<[(Aim, f64); 4]>,
 }
 
 impl Aims {

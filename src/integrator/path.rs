@@ -40,6 +40,7 @@
 //! event.
 
 use glam::{DVec3, Vec3};
+use smallvec::SmallVec;
 
 use super::SurfacePoint;
 use super::direction::Aims;
@@ -357,7 +358,7 @@ struct Path<'a, 'r> {
     events: u32,
     /// The equiangular set-up of each light on the current segment (for MIS at a
     /// collision on it).
-    eq: Vec<Option<EqSetup>>,
+    eq: SmallVec<[Option<EqSetup>; 8]>,
     /// The emitters' equiangular technique on the current segment (None where it did not
     /// sample), and at the last collision (for the MIS of the collision's next-event
     /// estimation and of an emitter its continuation hits).
@@ -438,7 +439,7 @@ impl<'a, 'r> Path<'a, 'r> {
             prev: Prev::Camera,
             prev_p: Vec3::ZERO,
             events: 0,
-            eq: Vec::new(),
+            eq: SmallVec::new(),
             emitter_seg: None,
             emitter_coll: None,
             aims: Aims::default(),
