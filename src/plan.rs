@@ -589,22 +589,11 @@ impl fmt::Display for Plan {
             )?,
             None => writeln!(f, "  directions: BSDF/phase sampling alone")?,
         }
-        match (
-            self.guide_training,
-            self.direction.as_ref().and_then(|d| d.guide.as_ref()),
-        ) {
-            (Some(spp), Some(g)) => {
-                let (trained, cells) = g.coverage();
-                writeln!(
-                    f,
-                    "  guiding: directions learnt from {spp} spp before the render, {trained} of {cells} cells"
-                )?
-            }
-            (Some(spp), None) => writeln!(
+        if let Some(spp) = self.guide_training {
+            writeln!(
                 f,
                 "  guiding: directions learnt from {spp} spp before the render"
-            )?,
-            (None, _) => {}
+            )?;
         }
         for n in &self.notes {
             writeln!(f, "  skip: {n}")?;

@@ -53,7 +53,7 @@ pub const BSDF_FRACTION: f64 = 0.5;
 
 /// An orthonormal basis (s, t) completing the unit vector n (Duff et al. 2017).
 #[inline]
-fn basis(n: DVec3) -> (DVec3, DVec3) {
+pub(crate) fn basis(n: DVec3) -> (DVec3, DVec3) {
     let sign = 1.0f64.copysign(n.z);
     let a = -1.0 / (sign + n.z);
     let b = n.x * n.y * a;

@@ -34,6 +34,7 @@ use std::f64::consts::PI;
 use glam::{DVec3, Vec3};
 
 use super::SurfacePoint;
+use super::direction::basis;
 use crate::geometry::Ray;
 use crate::light::Light;
 use crate::scene::Scene;
@@ -195,18 +196,6 @@ impl Footprint {
         }
         self.p_emit * cos_s / ds2 * dx2 / cos_x
     }
-}
-
-/// An orthonormal basis (s, t) completing the unit vector n (Duff et al. 2017).
-#[inline]
-fn basis(n: DVec3) -> (DVec3, DVec3) {
-    let sign = 1.0f64.copysign(n.z);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    (
-        DVec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        DVec3::new(b, sign + n.y * n.y * a, -n.y),
-    )
 }
 
 #[cfg(test)]

@@ -161,14 +161,6 @@ impl Guide {
     pub fn at(&self, x: Vec3) -> Option<&[f32; BINS]> {
         self.cdfs[self.cell(x)].as_deref()
     }
-
-    /// (cells with a distribution, cells) for `render -v`.
-    pub fn coverage(&self) -> (usize, usize) {
-        (
-            self.cdfs.iter().filter(|c| c.is_some()).count(),
-            self.cdfs.len(),
-        )
-    }
 }
 
 /// A cell's distribution over the bins from its records: each bin weighted by the mean of

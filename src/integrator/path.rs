@@ -1000,6 +1000,35 @@ impl<'a, 'r> Path<'a, 'r> {
         (alpha, f(present[0]), f(present[1]), f(present[2]))
     }
 
+    /// The mixture's direction at vertex x when `u_pick` (in [own, 1)) chose one of the
+    /// techniques beside the BSDF's or phase function's: a light aim, the guide or a
+    /// footprint, by their fractions; with the footprint and point that drew it, if one did.
+    /// None: the technique found no direction (the path ends).
+    #[inline(always)]
+    fn draw_aimed(
+        &mut self,
+        dp: &DirectionPlan,
+        x: Vec3,
+        u_pick: f64,
+        u: [f64; 3],
+    ) -> Option<(DVec3, Option<(usize, Vec3)>)> {
+        let (own, aims, foot, guided) = self.fractions(dp);
+        if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
+            return Some((self.aims.sample((u_pick - own) / aims, u)?, None));
+        }
+        if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
+            let cdf = self.guide_cdf.as_ref()?;
+            let u_bin = (((u_pick - own - aims - foot) / guided) as f32).min(1.0 - f32::EPSILON);
+            let wi = guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32);
+            return Some((wi.as_dvec3(), None));
+        }
+        let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u) else {
+            self.note(|| "the footprint's light ray hit nothing: the path ends".into());
+            return None;
+        };
+        Some(((y - x).try_normalize()?.as_dvec3(), Some((k, y))))
+    }
+
     /// A direction from the footprints at x: a footprint by share (`u_pick`), a direction
     /// from its light (`u`), and the first surface point that light ray hits. Returns the
     /// footprint's index in the plan and the point.
@@ -1191,34 +1220,16 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let (own, aims, foot, guided) = self.fractions(dp);
+                let (own, _, foot, _) = self.fractions(dp);
                 let mut drawn = None;
                 let wi = if u_pick < own {
                     phase::hg_sample(d, g, u[0], u[1]).0
-                } else if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
-                    let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
-                        return Next::End;
-                    };
-                    wi
-                } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
-                    let cdf = self
-                        .guide_cdf
-                        .as_ref()
-                        .expect("a guided fraction has a cell");
-                    let u_bin =
-                        (((u_pick - own - aims - foot) / guided) as f32).min(1.0 - f32::EPSILON);
-                    guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32).as_dvec3()
                 } else {
-                    let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
-                    else {
-                        self.note(|| "the footprint's light ray hit nothing: the path ends".into());
+                    let Some((wi, by)) = self.draw_aimed(dp, p, u_pick, u) else {
                         return Next::End;
                     };
-                    drawn = Some((k, y));
-                    let Some(wi) = (y - p).try_normalize() else {
-                        return Next::End;
-                    };
-                    wi.as_dvec3()
+                    drawn = by;
+                    wi
                 };
                 let ph = phase::hg_eval(wi.dot(d), g);
                 let p_rest = self.mixture_pdf(mixing, ph, wi);
@@ -1552,7 +1563,7 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let (own, aims, foot, guided) = self.fractions(dp);
+                let (own, _, foot, _) = self.fractions(dp);
                 let wi = if u_pick < own {
                     let u_lobe = (u_pick / own) as f32;
                     let u_dir = [u[0] as f32, u[1] as f32];
@@ -1561,30 +1572,12 @@ impl<'a, 'r> Path<'a, 'r> {
                         return Next::End;
                     };
                     bs.wi
-                } else if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
-                    let Some(wi) = self.aims.sample((u_pick - own) / aims, u) else {
-                        return Next::End;
-                    };
-                    wi.as_vec3()
-                } else if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
-                    let cdf = self
-                        .guide_cdf
-                        .as_ref()
-                        .expect("a guided fraction has a cell");
-                    let u_bin =
-                        (((u_pick - own - aims - foot) / guided) as f32).min(1.0 - f32::EPSILON);
-                    guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32)
                 } else {
-                    let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u)
-                    else {
-                        self.note(|| "the footprint's light ray hit nothing: the path ends".into());
+                    let Some((wi, by)) = self.draw_aimed(dp, sp.p, u_pick, u) else {
                         return Next::End;
                     };
-                    drawn = Some((k, y));
-                    let Some(wi) = (y - sp.p).try_normalize() else {
-                        return Next::End;
-                    };
-                    wi
+                    drawn = by;
+                    wi.as_vec3()
                 };
                 let f = material.eval(wo, wi, sp.ns);
                 deferred_frac = foot;
