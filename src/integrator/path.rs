@@ -53,7 +53,10 @@ use crate::light::{Light, LineSampling};
 use crate::math::frame::Frame;
 use crate::math::rng::SampleRng;
 use crate::math::sampling::{cosine_hemisphere, cosine_hemisphere_pdf};
-use crate::medium::{FreeFlight, Medium, equiangular, phase};
+use crate::medium::passage::Passage;
+use crate::medium::{
+    FreeFlight, FreeFlightMethod, Medium, TransmittanceEstimator, equiangular, phase,
+};
 use crate::plan::{DirectionPlan, DistanceSampling, EmitterSampling, MediumPlan, Plan};
 use crate::scene::Scene;
 
@@ -221,6 +224,186 @@ impl Volume<'_> {
         self.m
             .transmittance(o, d, t_max, self.plan.transmittance, &mut || rng.f64())
     }
+
+    /// True when transmittances are the closed form (no noise, `analytic`): then optical
+    /// depths add and one `exp` serves a whole shadow path (medium::passage).
+    #[inline]
+    fn closed_form(&self) -> bool {
+        self.plan.transmittance == TransmittanceEstimator::Analytic && self.m.has_closed_form()
+    }
+
+    /// The segment [0, t_max] of o + t d prepared for [`Volume::point`] and the closed-form
+    /// free flight (media without noise only).
+    #[inline]
+    fn passage(&self, o: DVec3, d: DVec3, t_max: f64) -> Option<Passage> {
+        self.m.passage(o, d, t_max)
+    }
+
+    /// The transmittance of the whole segment [0, t_far], by the passage where the
+    /// estimator is the closed form.
+    #[inline]
+    fn segment_tr(
+        &self,
+        seg: Option<&Passage>,
+        (o, d, t_far): (DVec3, DVec3, f64),
+        rng: &mut SampleRng,
+    ) -> f64 {
+        match seg
+            .filter(|_| self.closed_form())
+            .and_then(Passage::tau_total)
+        {
+            Some(tau) => (-tau).exp(),
+            None => self.tr(o, d, t_far, rng),
+        }
+    }
+
+    /// Free flight along o + t d on [0, t_far] (`Medium::sample_free_flight`), by the
+    /// passage `seg` of that segment where the plan's method is the closed form.
+    #[inline]
+    fn free_flight(
+        &self,
+        seg: Option<&Passage>,
+        (o, d, t_far): (DVec3, DVec3, f64),
+        rng: &mut SampleRng,
+    ) -> FreeFlight {
+        if let Some(seg) = seg.filter(|_| self.plan.free_flight == FreeFlightMethod::ClosedForm)
+            && let Some(total) = seg.tau_total()
+        {
+            let tau_star = -(-rng.f64()).ln_1p();
+            if tau_star >= total {
+                return FreeFlight::Pass;
+            }
+            if let Some(t) = seg.invert(tau_star) {
+                return if t.is_finite() {
+                    FreeFlight::Scatter { t: t.min(seg.t1) }
+                } else {
+                    FreeFlight::Pass
+                };
+            }
+            // Out of the passage's range: the general form, with the same variate.
+            return match self.m.collision_at_depth(o, d, t_far, tau_star) {
+                Some(t) => FreeFlight::Scatter { t },
+                None => FreeFlight::Pass,
+            };
+        }
+        self.m
+            .sample_free_flight(o, d, t_far, self.plan.free_flight, &mut || rng.f64())
+    }
+
+    /// A collision forced into [0, t_far] (`Medium::sample_collision_in`): (t, the
+    /// probability of colliding there), by the passage where there is one.
+    #[inline]
+    fn collision_in(
+        &self,
+        seg: Option<&Passage>,
+        (o, d, t_far): (DVec3, DVec3, f64),
+        u: f64,
+    ) -> Option<(f64, f64)> {
+        if let Some(seg) = seg
+            && let Some(total) = seg.tau_total()
+        {
+            let p_collide = -(-total).exp_m1();
+            if !(p_collide > 0.0) {
+                return None;
+            }
+            let tau_star = -(-u * p_collide).ln_1p();
+            let t = match seg.invert(tau_star) {
+                Some(t) if t.is_finite() => t.min(seg.t1),
+                Some(_) => return None,
+                None => self.m.collision_at_depth(o, d, t_far, tau_star)?,
+            };
+            return Some((t, p_collide));
+        }
+        self.m.sample_collision_in(o, d, t_far, u)
+    }
+
+    /// sigma_t at the point p = o + t d of a segment and the attenuation from the ray's
+    /// origin to it: by the passage where there is one, else the general estimators.
+    #[inline]
+    fn point(
+        &self,
+        seg: Option<&Passage>,
+        (o, d, t): (DVec3, DVec3, f64),
+        p: Vec3,
+        rng: &mut SampleRng,
+    ) -> AtPoint {
+        if let Some((sigma, tau)) = seg.filter(|_| self.closed_form()).and_then(|s| s.at(t)) {
+            return AtPoint {
+                sigma,
+                atten: Atten::tau(tau),
+                exact: true,
+            };
+        }
+        AtPoint {
+            sigma: self.m.sigma_t(p.as_dvec3()),
+            atten: Atten::scale(self.tr(o, d, t, rng)),
+            exact: false,
+        }
+    }
+
+    /// Free flight's density at the point of [`Volume::point`] on the segment [0, t_far]
+    /// (`Medium::free_flight_pdf`): from the point's own sigma_t and optical depth where
+    /// they are the closed form's.
+    #[inline]
+    fn free_flight_pdf(&self, at: &AtPoint, (o, d, t): (DVec3, DVec3, f64), t_far: f64) -> f64 {
+        if at.exact {
+            at.sigma * d.length() * at.atten.value()
+        } else {
+            self.m.free_flight_pdf(o, d, t_far, t)
+        }
+    }
+}
+
+/// sigma_t at a point of a segment and the attenuation from the segment's origin to it
+/// ([`Volume::point`]); `exact` when both are the closed form's.
+#[derive(Clone, Copy, Debug)]
+struct AtPoint {
+    sigma: f64,
+    atten: Atten,
+    exact: bool,
+}
+
+/// A transmittance as `scale * exp(-tau)`: closed forms give optical depths, which add, so
+/// that a path to a light takes one `exp` at the end; estimators give their estimate as
+/// the scale.
+#[derive(Clone, Copy, Debug)]
+struct Atten {
+    tau: f64,
+    scale: f64,
+}
+
+impl Atten {
+    /// Optical depths beyond this attenuate to exactly 0 (exp(-745.2) rounds to 0).
+    const TAU_BLACK: f64 = 745.2;
+
+    fn tau(tau: f64) -> Atten {
+        Atten { tau, scale: 1.0 }
+    }
+
+    fn scale(scale: f64) -> Atten {
+        Atten { tau: 0.0, scale }
+    }
+
+    /// Both attenuations, one after the other.
+    fn then(self, b: Atten) -> Atten {
+        Atten {
+            tau: self.tau + b.tau,
+            scale: self.scale * b.scale,
+        }
+    }
+
+    /// True when the transmittance is exactly 0.
+    fn is_black(self) -> bool {
+        !(self.scale > 0.0) || !(self.tau < Self::TAU_BLACK)
+    }
+
+    fn value(self) -> f64 {
+        if self.tau == 0.0 {
+            self.scale
+        } else {
+            self.scale * (-self.tau).exp()
+        }
+    }
 }
 
 /// Transmittance (medium) times visibility (surfaces) from p, a point in the medium, to a
@@ -244,6 +427,55 @@ fn shadow_medium_to(
         }
     }
     vol.tr(p.as_dvec3(), ls.wi.as_dvec3(), f64::INFINITY, rng)
+}
+
+/// [`shadow_medium_to`] from a point p whose sigma_t the caller has: by one optical depth
+/// where the closed form allows ([`Medium::tau_between`]), to be combined before its `exp`.
+#[inline]
+fn shadow_medium_atten(
+    scene: &Scene,
+    vol: &Volume,
+    (p, sigma_p): (Vec3, f64),
+    ls: &crate::light::LightSample,
+    rng: &mut SampleRng,
+    c: &mut Counters,
+) -> Atten {
+    if !(ls.dist.is_finite() && vol.closed_form()) {
+        return Atten::scale(shadow_medium_to(scene, vol, p, ls, rng, c));
+    }
+    shadow_point_atten(scene, vol, (p, sigma_p), ls.p, rng, c)
+}
+
+/// [`shadow_medium`] from a point p whose sigma_t the caller has, to q: as
+/// [`shadow_medium_atten`].
+#[inline]
+fn shadow_point_atten(
+    scene: &Scene,
+    vol: &Volume,
+    (p, sigma_p): (Vec3, f64),
+    q: Vec3,
+    rng: &mut SampleRng,
+    c: &mut Counters,
+) -> Atten {
+    if !vol.closed_form() {
+        return Atten::scale(shadow_medium(scene, vol, p, q, rng, c));
+    }
+    let v = q - p;
+    let dist = v.length();
+    if !(dist > 0.0) {
+        return Atten::scale(0.0);
+    }
+    if plan_has_surfaces(scene) {
+        c.shadow += 1;
+        if scene.accel.occluded(p, v / dist, dist * (1.0 - 1e-5)) {
+            return Atten::scale(0.0);
+        }
+    }
+    let (pd, qd) = (p.as_dvec3(), q.as_dvec3());
+    match vol.m.tau_between(pd, sigma_p, qd, vol.m.sigma_t(qd)) {
+        Some(tau) => Atten::tau(tau),
+        None => Atten::scale(vol.tr(pd, (v / dist).as_dvec3(), f64::from(dist), rng)),
+    }
 }
 
 /// Transmittance (medium) times visibility (surfaces) from p to q, p a point in the medium.
@@ -359,6 +591,9 @@ struct Path<'a, 'r> {
     /// The equiangular set-up of each light on the current segment (for MIS at a
     /// collision on it).
     eq: SmallVec<[Option<EqSetup>; 8]>,
+    /// The current segment's part in a medium with a closed form, prepared once for the
+    /// questions its steps ask at several points (medium::passage).
+    seg: Option<Passage>,
     /// The emitters' equiangular technique on the current segment (None where it did not
     /// sample), and at the last collision (for the MIS of the collision's next-event
     /// estimation and of an emitter its continuation hits).
@@ -440,6 +675,7 @@ impl<'a, 'r> Path<'a, 'r> {
             prev_p: Vec3::ZERO,
             events: 0,
             eq: SmallVec::new(),
+            seg: None,
             emitter_seg: None,
             emitter_coll: None,
             aims: Aims::default(),
@@ -553,9 +789,10 @@ impl<'a, 'r> Path<'a, 'r> {
     fn through_medium(&mut self, vol: Volume<'a>, sp: Option<SurfacePoint>) -> Next {
         let t_far = sp.map_or(f64::INFINITY, |s| f64::from(s.t));
         let (o, d) = (self.ray.o.as_dvec3(), self.ray.d.as_dvec3());
+        self.seg = vol.passage(o, d, t_far);
         if !vol.plan.scatters {
             // Absorption only: the segment's transmittance, no collisions.
-            self.beta *= vol.tr(o, d, t_far, self.rng) as f32;
+            self.beta *= vol.segment_tr(self.seg.as_ref(), (o, d, t_far), self.rng) as f32;
             self.note(|| "absorbing medium: throughput times the segment's transmittance".into());
             return if self.beta.max_element() <= 0.0 {
                 Next::End
@@ -568,7 +805,7 @@ impl<'a, 'r> Path<'a, 'r> {
         if vol.plan.split {
             if !self.collision_can_gather(vol) {
                 // A collision here would end the path with nothing gathered.
-                self.beta *= vol.tr(o, d, t_far, self.rng) as f32;
+                self.beta *= vol.segment_tr(self.seg.as_ref(), (o, d, t_far), self.rng) as f32;
                 self.note(|| {
                     "no collision could gather: throughput times the segment's transmittance".into()
                 });
@@ -584,7 +821,11 @@ impl<'a, 'r> Path<'a, 'r> {
                 // Both branches, with the closed form's weights T and 1 - T (a partition
                 // of one: a furnace stays exact). What lies beyond waits until this path
                 // ends.
-                let tr = (-vol.m.envelope_optical_depth(o, d, t_far)).exp();
+                let tau = match self.seg.as_ref().and_then(Passage::tau_total) {
+                    Some(tau) => tau,
+                    None => vol.m.envelope_optical_depth(o, d, t_far),
+                };
+                let tr = (-tau).exp();
                 self.pending = Some(Fork {
                     ray: self.ray,
                     beta: self.beta * tr as f32,
@@ -599,9 +840,7 @@ impl<'a, 'r> Path<'a, 'r> {
                 return self.forced_collision(vol, t_far, false);
             }
         }
-        let flight = vol
-            .m
-            .sample_free_flight(o, d, t_far, vol.plan.free_flight, &mut || self.rng.f64());
+        let flight = vol.free_flight(self.seg.as_ref(), (o, d, t_far), self.rng);
         let FreeFlight::Scatter { t } = flight else {
             return Next::Reach;
         };
@@ -621,7 +860,7 @@ impl<'a, 'r> Path<'a, 'r> {
         let (o, d) = (self.ray.o.as_dvec3(), self.ray.d.as_dvec3());
         let u = self.rng.f64();
         let t = if vol.m.has_closed_form() {
-            let Some((t, p_collide)) = vol.m.sample_collision_in(o, d, t_far, u) else {
+            let Some((t, p_collide)) = vol.collision_in(self.seg.as_ref(), (o, d, t_far), u) else {
                 return Next::End;
             };
             self.beta *= p_collide as f32;
@@ -630,9 +869,7 @@ impl<'a, 'r> Path<'a, 'r> {
             }
             t
         } else {
-            let flight = vol
-                .m
-                .sample_free_flight(o, d, t_far, vol.plan.free_flight, &mut || self.rng.f64());
+            let flight = vol.free_flight(self.seg.as_ref(), (o, d, t_far), self.rng);
             let FreeFlight::Scatter { t } = flight else {
                 return Next::End;
             };
@@ -677,6 +914,7 @@ impl<'a, 'r> Path<'a, 'r> {
         let Some((t0, t1)) = vol.m.clip(o, d, t_far) else {
             return;
         };
+        let seg = self.seg;
         for &li in &self.plan.lights {
             let light = &self.scene.lights[li];
             let u_aim = self.rng.f64();
@@ -689,30 +927,29 @@ impl<'a, 'r> Path<'a, 'r> {
             };
             let p_eq = pdf_t * e.aim_pdf;
             let p = self.ray.o + self.ray.d * t as f32;
+            let Some(ls) = aim_sample(light, p, e.aim.as_vec3()) else {
+                continue;
+            };
+            let at = vol.point(seg.as_ref(), (o, d, t), p, self.rng);
+            let (sigma_t, tr_cam) = (at.sigma, at.atten);
             let w = match vol.plan.sampling {
                 DistanceSampling::Mis => {
                     let s = line_s(light, e.aim);
-                    let p_ff = vol.m.free_flight_pdf(o, d, t_far, t)
+                    let p_ff = vol.free_flight_pdf(&at, (o, d, t), t_far)
                         * line_point_pdf(light, p.as_dvec3(), s, self.plan.line_sampling);
                     power_heuristic(p_eq, p_ff)
                 }
                 _ => 1.0,
             };
-            let Some(ls) = aim_sample(light, p, e.aim.as_vec3()) else {
-                continue;
-            };
-            let sigma_s = vol.m.sigma_t(p.as_dvec3()) * vol.m.albedo();
             let ph = phase::hg_eval(ls.wi.as_dvec3().dot(d), vol.m.g());
-            let f = sigma_s * ph * (w / p_eq);
-            if f.max_element() <= 0.0 {
+            let f = sigma_t * vol.m.albedo() * (ph * w / p_eq);
+            if f.max_element() <= 0.0 || tr_cam.is_black() {
                 continue;
             }
-            let tr_cam = vol.tr(o, d, t, self.rng);
-            if tr_cam <= 0.0 {
-                continue;
-            }
-            let tr_light = shadow_medium_to(self.scene, &vol, p, &ls, self.rng, self.c);
-            let add = self.beta * ls.li * (f * tr_cam * tr_light).as_vec3();
+            let tr_light =
+                shadow_medium_atten(self.scene, &vol, (p, sigma_t), &ls, self.rng, self.c);
+            let tr = tr_cam.then(tr_light).value();
+            let add = self.beta * ls.li * (f * tr).as_vec3();
             self.l += add;
             self.note(|| {
                 format!(
@@ -774,8 +1011,9 @@ impl<'a, 'r> Path<'a, 'r> {
         let nee = matches!(mode, EmitterSampling::Mis | EmitterSampling::LightOnly);
         let cont = matches!(mode, EmitterSampling::Mis | EmitterSampling::BsdfOnly)
             && self.events + 1 < self.plan.max_depth;
+        let at = vol.point(self.seg.as_ref(), (o, d, t), x, self.rng);
         let w = if nee || cont {
-            let p_ff = vol.m.free_flight_pdf(o, d, t_far, t);
+            let p_ff = vol.free_flight_pdf(&at, (o, d, t), t_far);
             let p_nee = if nee { p_ff * y.pdf_area } else { 0.0 };
             let p_cont = if cont {
                 let mixing = self.aim_from(x, None);
@@ -789,17 +1027,13 @@ impl<'a, 'r> Path<'a, 'r> {
         } else {
             1.0
         };
-        let sigma_s = vol.m.sigma_t(x.as_dvec3()) * vol.m.albedo();
-        let f = sigma_s * (ph * g * w / p_eq);
-        if f.max_element() <= 0.0 {
+        let f = at.sigma * vol.m.albedo() * (ph * g * w / p_eq);
+        if f.max_element() <= 0.0 || at.atten.is_black() {
             return;
         }
-        let tr_cam = vol.tr(o, d, t, self.rng);
-        if tr_cam <= 0.0 {
-            return;
-        }
-        let tr_light = shadow_medium(self.scene, &vol, x, y.p, self.rng, self.c);
-        let add = self.beta * le * (f * tr_cam * tr_light).as_vec3();
+        let tr_light = shadow_point_atten(self.scene, &vol, (x, at.sigma), y.p, self.rng, self.c);
+        let tr = at.atten.then(tr_light).value();
+        let add = self.beta * le * (f * tr).as_vec3();
         self.l += add;
         self.note(|| {
             format!(
@@ -820,6 +1054,30 @@ impl<'a, 'r> Path<'a, 'r> {
         let p = self.ray.o + self.ray.d * t as f32;
         let events = self.events;
         self.note(|| format!("medium collision {events} at t={t} p={p}"));
+        // sigma_t and free flight's density here, once for every light and the emitters,
+        // and only where asked for (the equiangular samples may cover every light).
+        let eq_covers = |k: usize| {
+            vol.plan.sampling == DistanceSampling::Equiangular
+                && self.eq.get(k).copied().flatten().is_some()
+        };
+        let nee = (0..self.plan.lights.len()).any(|k| !eq_covers(k));
+        let want_p_ff =
+            (nee && vol.plan.sampling == DistanceSampling::Mis) || self.emitter_seg.is_some();
+        let (sigma_p, p_ff) = if nee || want_p_ff {
+            match self.seg.and_then(|s| s.at(t)) {
+                Some((sigma, tau)) => (sigma, sigma * d.length() * (-tau).exp()),
+                None => (
+                    vol.m.sigma_t(p.as_dvec3()),
+                    if want_p_ff {
+                        vol.m.free_flight_pdf(o, d, t_far, t)
+                    } else {
+                        0.0
+                    },
+                ),
+            }
+        } else {
+            (0.0, 0.0)
+        };
         for (k, &li) in self.plan.lights.iter().enumerate() {
             let light = &self.scene.lights[li];
             let u = self.rng.f32();
@@ -832,7 +1090,7 @@ impl<'a, 'r> Path<'a, 'r> {
                 continue;
             };
             let w = if vol.plan.sampling == DistanceSampling::Mis {
-                let p_ff = vol.m.free_flight_pdf(o, d, t_far, t)
+                let p_ff = p_ff
                     * line_point_pdf(
                         light,
                         p.as_dvec3(),
@@ -859,7 +1117,8 @@ impl<'a, 'r> Path<'a, 'r> {
             if contrib.max_element() <= 0.0 {
                 continue;
             }
-            let tr = shadow_medium_to(self.scene, &vol, p, &ls, self.rng, self.c);
+            let tr =
+                shadow_medium_atten(self.scene, &vol, (p, sigma_p), &ls, self.rng, self.c).value();
             self.l += contrib * tr as f32;
             self.note(|| {
                 format!(
@@ -873,11 +1132,9 @@ impl<'a, 'r> Path<'a, 'r> {
         // The light-aimed techniques at p, once: the emitters' MIS and the continuation
         // both use them (the last event has no continuation).
         let mixing = if last { None } else { self.aim_from(p, None) };
-        self.emitter_coll = self.emitter_seg.map(|seg| EmitterCollision {
-            seg,
-            t,
-            p_ff: vol.m.free_flight_pdf(o, d, t_far, t),
-        });
+        self.emitter_coll = self
+            .emitter_seg
+            .map(|seg| EmitterCollision { seg, t, p_ff });
         self.medium_emitters(vol, p, last, mixing);
         if last {
             let m = self.plan.max_depth;

@@ -53,6 +53,7 @@ pub mod equiangular;
 pub mod exponential_height;
 pub mod free_flight;
 pub mod noise;
+pub mod passage;
 pub mod phase;
 pub mod transmittance;
 
