@@ -122,6 +122,9 @@ struct EqSetup {
     aim_pdf: f64,
     /// A line light's points for this segment (jointly with t: see light::line).
     line: Option<TowardRay>,
+    /// The equiangular substitution towards `aim` on [t0, t1], for the sample and the pdf
+    /// at a collision on the segment (None: the technique cannot sample here).
+    su: Option<equiangular::Setup>,
 }
 
 /// A segment through the medium on which the emitters' equiangular technique sampled: the
@@ -182,11 +185,13 @@ impl EmitterSegment {
 
 /// The per-light pdf a segment's equiangular technique has for a point t (given its aim).
 #[inline]
-fn eq_pdf(ray_o: DVec3, ray_d: DVec3, e: &Option<EqSetup>, t: f64) -> f64 {
+fn eq_pdf(e: &Option<EqSetup>, t: f64) -> f64 {
     match e {
-        Some(e) if t >= e.t0 && t <= e.t1 => {
-            e.aim_pdf * equiangular::pdf(ray_o, ray_d, e.t0, e.t1, e.aim, t)
-        }
+        Some(EqSetup {
+            aim_pdf,
+            su: Some(su),
+            ..
+        }) => aim_pdf * su.pdf(t),
         _ => 0.0,
     }
 }
@@ -922,9 +927,8 @@ impl<'a, 'r> Path<'a, 'r> {
             let setup = eq_setup(light, o, d, t0, t1, u_aim);
             self.eq.push(setup);
             let Some(e) = setup else { continue };
-            let Some((t, pdf_t)) = equiangular::sample(o, d, e.t0, e.t1, e.aim, u_t) else {
-                continue;
-            };
+            let Some(su) = e.su else { continue };
+            let (t, pdf_t) = su.sample(u_t);
             let p_eq = pdf_t * e.aim_pdf;
             let p = self.ray.o + self.ray.d * t as f32;
             let Some(ls) = aim_sample(light, p, e.aim.as_vec3()) else {
@@ -1104,11 +1108,12 @@ impl<'a, 'r> Path<'a, 'r> {
                     Some(toward) => EqSetup {
                         aim: ls.p.as_dvec3(),
                         aim_pdf: toward.pdf(line_s(light, ls.p.as_dvec3())),
+                        su: equiangular::Setup::new(o, d, e.t0, e.t1, ls.p.as_dvec3()),
                         ..e
                     },
                     None => e,
                 });
-                power_heuristic(p_ff, eq_pdf(o, d, &at_point, t))
+                power_heuristic(p_ff, eq_pdf(&at_point, t))
             } else {
                 1.0
             };
@@ -1986,6 +1991,7 @@ fn eq_setup(light: &Light, o: DVec3, d: DVec3, t0: f64, t1: f64, u_aim: f64) -> 
         aim,
         aim_pdf,
         line,
+        su: equiangular::Setup::new(o, d, t0, t1, aim),
     })
 }
 

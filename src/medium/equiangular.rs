@@ -32,8 +32,11 @@ use glam::DVec3;
 /// Relative distance below which the ray counts as passing through the point.
 const FLOOR_REL: f64 = 1e-9;
 
-/// The substitution of one (ray, interval, point).
-struct Setup {
+/// The substitution of one (ray, interval, point): made once ([`Setup::new`]), it serves
+/// the sample and the pdf at every later point (one `atan2`, where [`sample`] and [`pdf`]
+/// each take one).
+#[derive(Clone, Copy, Debug)]
+pub struct Setup {
     /// |d|: arc length per unit t.
     speed: f64,
     /// Arc length from `o` to the foot of `c`.
@@ -44,6 +47,9 @@ struct Setup {
     a: f64,
     /// theta_b - theta_a, in (0, pi).
     span: f64,
+    /// The interval.
+    t0: f64,
+    t1: f64,
 }
 
 fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
@@ -65,14 +71,42 @@ fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
         dist,
         a,
         span,
+        t0,
+        t1,
     })
 }
 
 impl Setup {
+    /// The set-up of [`sample`] and [`pdf`] for these arguments, or `None` where
+    /// [`sample`] gives `None`.
+    pub fn new(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
+        setup(o, d, t0, t1, c)
+    }
+
     /// The density per unit t at ray parameter t (inside the interval).
-    fn pdf(&self, t: f64) -> f64 {
+    fn pdf_inside(&self, t: f64) -> f64 {
         let x = t * self.speed - self.delta;
         self.speed * self.dist / (self.span * (self.dist * self.dist + x * x))
+    }
+
+    /// [`sample`] with this set-up: the same bits.
+    #[inline]
+    pub fn sample(&self, u: f64) -> (f64, f64) {
+        let tan_phi = (u * self.span).tan();
+        let (dist, a) = (self.dist, self.a);
+        let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
+        let t = (self.t0 + s_rel / self.speed).clamp(self.t0, self.t1);
+        (t, self.pdf_inside(t))
+    }
+
+    /// [`pdf`] with this set-up: the same bits.
+    #[inline]
+    pub fn pdf(&self, t: f64) -> f64 {
+        if t >= self.t0 && t <= self.t1 {
+            self.pdf_inside(t)
+        } else {
+            0.0
+        }
     }
 }
 
@@ -80,20 +114,12 @@ impl Setup {
 /// uniform `u` in [0, 1): returns `(t, pdf)`, the pdf per unit `t`. `None` if the interval is empty or infinite or
 /// `d` is zero.
 pub fn sample(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, u: f64) -> Option<(f64, f64)> {
-    let su = setup(o, d, t0, t1, c)?;
-    let tan_phi = (u * su.span).tan();
-    let (dist, a) = (su.dist, su.a);
-    let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
-    let t = (t0 + s_rel / su.speed).clamp(t0, t1);
-    Some((t, su.pdf(t)))
+    Some(setup(o, d, t0, t1, c)?.sample(u))
 }
 
 /// The density per unit `t` of [`sample`] at `t`; 0 outside `[t0, t1]` or where `sample` gives `None`.
 pub fn pdf(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, t: f64) -> f64 {
-    match setup(o, d, t0, t1, c) {
-        Some(su) if t >= t0 && t <= t1 => su.pdf(t),
-        _ => 0.0,
-    }
+    setup(o, d, t0, t1, c).map_or(0.0, |su| su.pdf(t))
 }
 
 /// The part of `[t0, t1]` (`t0` finite, `t1` may be `+inf`) of `o + t d` inside the cone of apex `apex`, unit axis
