@@ -47,6 +47,7 @@ use std::f64::consts::PI;
 use glam::DVec3;
 
 use crate::light::Light;
+use crate::math::elementary::{asinh, atan2};
 
 /// The fraction of continuations drawn by the BSDF or phase function in a mixture.
 pub const BSDF_FRACTION: f64 = 0.5;
@@ -68,8 +69,10 @@ pub(crate) fn basis(n: DVec3) -> (DVec3, DVec3) {
 #[inline]
 pub fn point_pdf(axis: DVec3, w: DVec3) -> f64 {
     let sin = axis.cross(w).length();
-    let theta = sin.atan2(axis.dot(w));
-    (PI - theta) / (PI * PI * PI * sin)
+    // pi - theta, the angle from the antipode, taken as that angle itself: near the
+    // antipode pi - atan2(sin, cos) would be a difference of nearly equal numbers.
+    let from_antipode = atan2(sin, -axis.dot(w));
+    from_antipode / (PI * PI * PI * sin)
 }
 
 /// A direction from [`point_pdf`] about the unit `axis`, from two uniforms.
@@ -118,8 +121,8 @@ impl SegmentView {
         let n1 = -perp / h;
         let n2 = e.cross(n1);
         let (va, vb) = (a - c, b - c);
-        let span = va.cross(vb).length().atan2(va.dot(vb));
-        let beta_b = h.atan2(len - delta);
+        let span = atan2(va.cross(vb).length(), va.dot(vb));
+        let beta_b = atan2(h, len - delta);
         (span > 0.0 && span.is_finite()).then_some(SegmentView {
             e,
             n1,
@@ -145,11 +148,11 @@ impl SegmentView {
     #[inline]
     pub fn pdf(&self, w: DVec3) -> f64 {
         let sin_b = self.e.cross(w).length();
-        let beta = sin_b.atan2(self.e.dot(w));
+        let beta = atan2(sin_b, self.e.dot(w));
         if !(beta >= self.beta_b && beta <= self.beta_b + self.span) {
             return 0.0;
         }
-        let phi = w.dot(self.n2).atan2(w.dot(self.n1)).abs();
+        let phi = atan2(w.dot(self.n2), w.dot(self.n1)).abs();
         if phi >= PI {
             return 0.0;
         }
@@ -242,7 +245,7 @@ impl BeamView {
                     / (omega * self.radius)
             };
         }
-        let span = (d * (u1 - u0)).atan2(d2 + u0 * u1);
+        let span = atan2(d * (u1 - u0), d2 + u0 * u1);
         let integral = (u1 - u0)
             + (delta * delta - d2) / d * span
             + delta * ((d2 + u1 * u1) / (d2 + u0 * u0)).ln();
@@ -392,7 +395,7 @@ fn aim_at(c: DVec3, light: &Light) -> Option<(Aim, f64)> {
             let e = (b - a) / len;
             let delta = (c - a).dot(e);
             let h = ((c - a) - e * delta).length();
-            let integral = ((len - delta) / h).asinh() - (-delta / h).asinh();
+            let integral = asinh((len - delta) / h) - asinh(-delta / h);
             Some((Aim::Segment(view), mean(l.intensity) / len * integral))
         }
     }

@@ -31,6 +31,7 @@
 use glam::{DVec3, Vec3};
 
 use super::LightSample;
+use crate::math::elementary::asinh;
 use crate::math::sampling::{inverse_square, inverse_square_pdf};
 
 /// How a point on the segment is chosen.
@@ -124,8 +125,8 @@ impl LineLight {
         }
         let s_star = -m.dot(kv) / (k * k);
         let h0 = (m.cross(kv).length() / k).max(floor);
-        let x0 = (k * (0.0 - s_star) / h0).asinh();
-        let span = (k * (len - s_star) / h0).asinh() - x0;
+        let x0 = asinh(k * (0.0 - s_star) / h0);
+        let span = asinh(k * (len - s_star) / h0) - x0;
         // Nearly parallel (h varies by less than a part in 1e9 along the segment), or a
         // degenerate span: uniform in length.
         if !(span > 1e-9 && span.is_finite() && x0.is_finite()) {

@@ -29,6 +29,8 @@
 
 use glam::DVec3;
 
+use crate::math::elementary::atan2;
+
 /// Relative distance below which the ray counts as passing through the point.
 const FLOOR_REL: f64 = 1e-9;
 
@@ -64,7 +66,7 @@ fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
     let b = t1 * speed - delta;
     let dist = oc.cross(dn).length().max(FLOOR_REL * a.abs().max(b.abs()));
     // theta_b - theta_a = atan2(D (b - a), D^2 + a b)
-    let span = (dist * (t1 - t0) * speed).atan2(dist * dist + a * b);
+    let span = atan2(dist * (t1 - t0) * speed, dist * dist + a * b);
     (span > 0.0 && span.is_finite() && dist.is_finite()).then_some(Setup {
         speed,
         delta,
