@@ -122,9 +122,6 @@ struct EqSetup {
     aim_pdf: f64,
     /// A line light's points for this segment (jointly with t: see light::line).
     line: Option<TowardRay>,
-    /// The equiangular substitution towards `aim` on [t0, t1], for the sample and the pdf
-    /// at a collision on the segment (None: the technique cannot sample here).
-    su: Option<equiangular::Setup>,
 }
 
 /// A segment through the medium on which the emitters' equiangular technique sampled: the
@@ -185,15 +182,8 @@ impl EmitterSegment {
 
 /// The per-light pdf a segment's equiangular technique has for a point t (given its aim).
 #[inline]
-fn eq_pdf(e: &Option<EqSetup>, t: f64) -> f64 {
-    match e {
-        Some(EqSetup {
-            aim_pdf,
-            su: Some(su),
-            ..
-        }) => aim_pdf * su.pdf(t),
-        _ => 0.0,
-    }
+fn eq_pdf(e: Option<(f64, equiangular::Setup)>, t: f64) -> f64 {
+    e.map_or(0.0, |(aim_pdf, su)| aim_pdf * su.pdf(t))
 }
 
 /// The pdf with which the line light's own sampler (used at free-flight vertices and
@@ -596,6 +586,11 @@ struct Path<'a, 'r> {
     /// The equiangular set-up of each light on the current segment (for MIS at a
     /// collision on it).
     eq: SmallVec<[Option<EqSetup>; 8]>,
+    /// Beside each set-up, its substitution towards the aim, for the sample and for the
+    /// pdf at a collision on the segment (None: the technique cannot sample there). Kept
+    /// apart so that a set-up stays small: copied whole it would be a call to memcpy, and
+    /// the spot scenes were 4% to 6% slower for it.
+    eq_su: SmallVec<[Option<equiangular::Setup>; 8]>,
     /// The current segment's part in a medium with a closed form, prepared once for the
     /// questions its steps ask at several points (medium::passage).
     seg: Option<Passage>,
@@ -680,6 +675,7 @@ impl<'a, 'r> Path<'a, 'r> {
             prev_p: Vec3::ZERO,
             events: 0,
             eq: SmallVec::new(),
+            eq_su: SmallVec::new(),
             seg: None,
             emitter_seg: None,
             emitter_coll: None,
@@ -912,6 +908,7 @@ impl<'a, 'r> Path<'a, 'r> {
     #[inline(always)]
     fn segment_inscatter(&mut self, vol: Volume<'a>, t_far: f64) {
         self.eq.clear();
+        self.eq_su.clear();
         if self.events >= self.plan.max_depth || vol.plan.sampling == DistanceSampling::FreeFlight {
             return;
         }
@@ -925,9 +922,11 @@ impl<'a, 'r> Path<'a, 'r> {
             let u_aim = self.rng.f64();
             let u_t = self.rng.f64();
             let setup = eq_setup(light, o, d, t0, t1, u_aim);
+            let su = setup.and_then(|e| equiangular::Setup::new(o, d, e.t0, e.t1, e.aim));
             self.eq.push(setup);
+            self.eq_su.push(su);
             let Some(e) = setup else { continue };
-            let Some(su) = e.su else { continue };
+            let Some(su) = su else { continue };
             let (t, pdf_t) = su.sample(u_t);
             let p_eq = pdf_t * e.aim_pdf;
             let p = self.ray.o + self.ray.d * t as f32;
@@ -1104,16 +1103,14 @@ impl<'a, 'r> Path<'a, 'r> {
                 // The equiangular technique's pdf for the same (t, emitting point): on a
                 // line light its aim has the joint sampler's pdf, the light itself
                 // otherwise.
-                let at_point = setup.map(|e| match e.line {
-                    Some(toward) => EqSetup {
-                        aim: ls.p.as_dvec3(),
-                        aim_pdf: toward.pdf(line_s(light, ls.p.as_dvec3())),
-                        su: equiangular::Setup::new(o, d, e.t0, e.t1, ls.p.as_dvec3()),
-                        ..e
-                    },
-                    None => e,
+                let at_point = setup.and_then(|e| match e.line {
+                    Some(toward) => {
+                        let su = equiangular::Setup::new(o, d, e.t0, e.t1, ls.p.as_dvec3())?;
+                        Some((toward.pdf(line_s(light, ls.p.as_dvec3())), su))
+                    }
+                    None => Some((e.aim_pdf, self.eq_su.get(k).copied().flatten()?)),
                 });
-                power_heuristic(p_ff, eq_pdf(&at_point, t))
+                power_heuristic(p_ff, eq_pdf(at_point, t))
             } else {
                 1.0
             };
@@ -1991,7 +1988,6 @@ fn eq_setup(light: &Light, o: DVec3, d: DVec3, t0: f64, t1: f64, u_aim: f64) -> 
         aim,
         aim_pdf,
         line,
-        su: equiangular::Setup::new(o, d, t0, t1, aim),
     })
 }
 
