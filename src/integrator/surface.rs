@@ -6,6 +6,12 @@ use glam::{Vec2, Vec3};
 use crate::geometry::{Ray, offset_origin};
 use crate::scene::Scene;
 
+/// Whether the material reads a texture, so that its points need texture coordinates.
+#[inline]
+fn textured(scene: &Scene, material: u32) -> bool {
+    scene.materials[material as usize].is_textured()
+}
+
 /// A shading point on a surface.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfacePoint {
@@ -17,7 +23,8 @@ pub struct SurfacePoint {
     /// Shading normal, unit, in the same hemisphere as ng.
     pub ns: Vec3,
     pub material: u32,
-    /// Texture coordinates (glTF's TEXCOORD_0 convention).
+    /// Texture coordinates (glTF's TEXCOORD_0 convention); (0, 0) where the material reads
+    /// no texture (nothing else reads them, and a sphere's cost an atan2 and an acos).
     pub uv: Vec2,
     /// The primitive hit: a triangle index, or the number of triangles plus a sphere index.
     pub prim: u32,
@@ -36,11 +43,21 @@ impl SurfacePoint {
             let (p, err) = tri.point(hit.b1, hit.b2);
             let ng = tri.ng_raw().normalize();
             let ns = tri.shading_normal(hit.b1, hit.b2, ng);
-            (p, err, ng, ns, tri.material, tri.uv(hit.b1, hit.b2))
+            let uv = if textured(scene, tri.material) {
+                tri.uv(hit.b1, hit.b2)
+            } else {
+                Vec2::ZERO
+            };
+            (p, err, ng, ns, tri.material, uv)
         } else {
             let s = &scene.spheres[(hit.prim - n_tris) as usize];
             let (p, n, err) = s.surface(ray.o, ray.d, hit.t);
-            (p, err, n, n, s.material, s.uv(ray.o, ray.d, hit.t))
+            let uv = if textured(scene, s.material) {
+                s.uv(ray.o, ray.d, hit.t)
+            } else {
+                Vec2::ZERO
+            };
+            (p, err, n, n, s.material, uv)
         };
         // Two-sided: both normals face the arriving ray.
         let (ng, mut ns) = if ng.dot(ray.d) > 0.0 {
