@@ -30,6 +30,10 @@ pub struct SurfacePoint {
     pub prim: u32,
     /// Distance from the ray origin.
     pub t: f32,
+    /// The origin of rays leaving on the side of `ng` ([`offset_origin`] towards `ng`),
+    /// made once: it is the same for every such ray (the lights' shadow rays, the
+    /// environment's, the continuation), and only rays into the surface need another.
+    o_front: Vec3,
 }
 
 impl SurfacePoint {
@@ -77,13 +81,19 @@ impl SurfacePoint {
             uv,
             prim: hit.prim,
             t: hit.t,
+            o_front: offset_origin(p, p_err, ng, ng),
         })
     }
 
-    /// The origin for a ray leaving towards w.
+    /// The origin for a ray leaving towards w: [`offset_origin`] towards w, which depends on
+    /// w only through the side of the surface it points to.
     #[inline]
     pub fn origin_towards(&self, w: Vec3) -> Vec3 {
-        offset_origin(self.p, self.p_err, self.ng, w)
+        if w.dot(self.ng) < 0.0 {
+            offset_origin(self.p, self.p_err, self.ng, w)
+        } else {
+            self.o_front
+        }
     }
 
     /// A ray leaving towards w.
@@ -121,5 +131,64 @@ impl SurfacePoint {
         !scene
             .accel
             .occluded(self.origin_towards(w), w, f32::INFINITY)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::SurfacePoint;
+    use crate::geometry::{Ray, offset_origin};
+
+    #[test]
+    fn origin_towards_is_offset_origin_for_every_direction() {
+        let d = crate::scene::SceneDesc::parse(
+            std::path::Path::new("t.toml"),
+            std::path::Path::new("."),
+            "[[object]]\nshape = \"sphere\"\ntranslate = [0.3, 1.0, -2.0]\nscale = 0.7\n\
+             [[object]]\nshape = \"plane\"\ntranslate = [0.0, -1.0, 0.0]\nscale = 20.0\n",
+        )
+        .unwrap();
+        let s = crate::scene::Scene::build(&d).unwrap();
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let mut found = 0;
+        for _ in 0..2000 {
+            let o = Vec3::new(next(), next() + 2.0, next() + 4.0);
+            // Towards the sphere, or down to the plane.
+            let target = Vec3::new(
+                0.3 + next(),
+                1.0 + next() - 2.5 * next().abs(),
+                -2.0 + next(),
+            );
+            let dir = (target - o).normalize();
+            let Some(sp) = SurfacePoint::find(&s, &Ray::new(o, dir), f32::INFINITY) else {
+                continue;
+            };
+            found += 1;
+            let tangent = sp.ng.any_orthonormal_vector();
+            for w in [
+                sp.ng,
+                -sp.ng,
+                tangent,
+                -dir,
+                dir,
+                Vec3::new(next(), next(), next()),
+            ] {
+                let want = offset_origin(sp.p, sp.p_err, sp.ng, w);
+                let got = sp.origin_towards(w);
+                assert_eq!(
+                    got.to_array().map(f32::to_bits),
+                    want.to_array().map(f32::to_bits)
+                );
+            }
+        }
+        assert!(found > 500, "{found} hits");
     }
 }
