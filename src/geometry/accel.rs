@@ -66,6 +66,10 @@ pub struct Accel {
     order: Vec<u32>,
     scale: f32,
     inv_scale: f32,
+    /// The unit geometric normal of each triangle, in scene order (`ng_raw` normalised;
+    /// zero for a degenerate one, which is never hit): made once here rather than at every
+    /// hit.
+    tri_ng: Vec<Vec3>,
     /// World-space bounds of everything (empty when there is nothing).
     pub bounds_min: Vec3,
     pub bounds_max: Vec3,
@@ -174,9 +178,21 @@ impl Accel {
             order,
             scale,
             inv_scale: 1.0 / scale,
+            // normalize_or_zero is normalize wherever normalize is finite.
+            tri_ng: triangles
+                .iter()
+                .map(|t| t.ng_raw().normalize_or_zero())
+                .collect(),
             bounds_min: wmin,
             bounds_max: wmax,
         }
+    }
+
+    /// The unit geometric normal of triangle `i` (a scene index below the triangle count):
+    /// `ng_raw().normalize()`, bit for bit.
+    #[inline]
+    pub fn triangle_normal(&self, i: u32) -> Vec3 {
+        self.tri_ng[i as usize]
     }
 
     /// True when there is no geometry at all (rays can skip traversal).
@@ -443,5 +459,53 @@ mod signed_zero_tests {
                 .closest(Vec3::new(0.5, 5.0, 0.5), down, f32::INFINITY)
                 .is_some()
         );
+    }
+}
+
+#[cfg(test)]
+mod normal_tests {
+    use glam::Vec3;
+
+    use super::Accel;
+    use crate::geometry::Triangle;
+
+    #[test]
+    fn stored_normals_are_the_normalised_cross_products_bit_for_bit() {
+        let mut state = 0xda94_2042_e4dd_58b5u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let tris: Vec<Triangle> = (0..5000)
+            .map(|i| {
+                let c = Vec3::new(next(), next(), next()) * 10f32.powi(i % 7 - 3);
+                let size = 10f32.powi(i % 5 - 4);
+                Triangle {
+                    p: [0, 1, 2].map(|_| c + Vec3::new(next(), next(), next()) * size),
+                    n: None,
+                    uv: None,
+                    material: 0,
+                    cull_back_faces: false,
+                }
+            })
+            .collect();
+        let accel = Accel::build(&tris, &[]);
+        // A degenerate triangle is never hit: its normal is never asked for.
+        let live: Vec<_> = tris
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| !t.is_degenerate())
+            .collect();
+        assert!(live.len() > 3000, "{} live", live.len());
+        for (i, t) in live {
+            let want = t.ng_raw().normalize();
+            let got = accel.triangle_normal(i as u32);
+            assert_eq!(
+                got.to_array().map(f32::to_bits),
+                want.to_array().map(f32::to_bits)
+            );
+        }
     }
 }

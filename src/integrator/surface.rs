@@ -45,7 +45,7 @@ impl SurfacePoint {
         let (p, p_err, ng, ns, material, uv) = if hit.prim < n_tris {
             let tri = &scene.triangles[hit.prim as usize];
             let (p, err) = tri.point(hit.b1, hit.b2);
-            let ng = tri.ng_raw().normalize();
+            let ng = scene.accel.triangle_normal(hit.prim);
             let ns = tri.shading_normal(hit.b1, hit.b2, ng);
             let uv = if textured(scene, tri.material) {
                 tri.uv(hit.b1, hit.b2)
