@@ -57,7 +57,8 @@ fn ulp_towards(x: f32, dir: f32) -> f32 {
     } else {
         bits.wrapping_sub(u32::from(abs <= INF))
     };
-    let moves = dir > 0.0 || dir < 0.0;
+    // Neither a zero nor a NaN step moves x.
+    let moves = dir.abs() > 0.0;
     f32::from_bits(if moves { stepped } else { bits })
 }
 
