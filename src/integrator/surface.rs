@@ -24,7 +24,7 @@ pub struct SurfacePoint {
     pub ns: Vec3,
     pub material: u32,
     /// Texture coordinates (glTF's TEXCOORD_0 convention); (0, 0) where the material reads
-    /// no texture (nothing else reads them, and a sphere's cost an atan2 and an acos).
+    /// no texture (nothing else reads them, and on a sphere they cost an atan2 and an acos).
     pub uv: Vec2,
     /// The primitive hit: a triangle index, or the number of triangles plus a sphere index.
     pub prim: u32,
