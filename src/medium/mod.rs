@@ -48,6 +48,7 @@
 //! | `free_flight.rs` | [`FreeFlight`] distance sampling, its pdf and pass probability |
 //! | `phase.rs` | Henyey-Greenstein |
 //! | `equiangular.rs` | Kulla-Fajardo sampling towards a point, cone clipping |
+//! | `passage.rs` | a segment prepared once: sigma_t and optical depth at its points, optical depths to a light, one `exp` per shadow path |
 
 pub mod equiangular;
 pub mod exponential_height;
