@@ -337,6 +337,10 @@ fn render_in_pool(
             .par_chunks_mut(w)
             .zip(active.par_chunks(w))
             .enumerate()
+            // A row per task: rayon's adaptive split otherwise left pieces of many rows,
+            // and a pass ended with one thread on the last of them (2 threads against 1 on
+            // the showcase at 16 spp: 1.79x, 1.88x with this; docs/PERFORMANCE.md).
+            .with_max_len(1)
             .for_each(|(y, (row, row_active))| {
                 let mut c = Counters::default();
                 for (x, px) in row.iter_mut().enumerate() {
