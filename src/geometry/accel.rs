@@ -471,13 +471,8 @@ mod normal_tests {
 
     #[test]
     fn stored_normals_are_the_normalised_cross_products_bit_for_bit() {
-        let mut state = 0xda94_2042_e4dd_58b5u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut rng = crate::math::rng::SampleRng::new(1, 2, 3);
+        let mut next = || rng.f32() * 2.0 - 1.0;
         let tris: Vec<Triangle> = (0..5000)
             .map(|i| {
                 let c = Vec3::new(next(), next(), next()) * 10f32.powi(i % 7 - 3);

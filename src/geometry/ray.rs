@@ -97,13 +97,11 @@ mod tests {
             -7.25e12,
         ];
         let dirs = [1.0, -1.0, 0.0, -0.0, 1e-30, -1e-30, f32::NAN, f32::INFINITY];
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        // Random bit patterns: every exponent, subnormals and NaNs among them.
+        let mut rng = crate::math::rng::SampleRng::new(7, 8, 9);
         let mut xs: Vec<f32> = special.to_vec();
         for _ in 0..100_000 {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            xs.push(f32::from_bits(state as u32));
+            xs.push(f32::from_bits((rng.f64() * 4_294_967_296.0) as u32));
         }
         for &x in &xs {
             for &d in &dirs {

@@ -151,13 +151,8 @@ mod tests {
         )
         .unwrap();
         let s = crate::scene::Scene::build(&d).unwrap();
-        let mut state = 0x853c_49e6_748f_ea9bu64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut rng = crate::math::rng::SampleRng::new(4, 5, 6);
+        let mut next = || rng.f32() * 2.0 - 1.0;
         let mut found = 0;
         for _ in 0..2000 {
             let o = Vec3::new(next(), next() + 2.0, next() + 4.0);

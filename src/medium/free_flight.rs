@@ -150,19 +150,6 @@ impl Medium {
         self.invert_in(o, d, t0, t1, tau_star)
     }
 
-    /// [`Medium::invert_in`], for the tests of medium::passage.
-    #[cfg(test)]
-    pub(crate) fn free_flight_inverse(
-        &self,
-        o: DVec3,
-        d: DVec3,
-        t0: f64,
-        t1: f64,
-        tau_star: f64,
-    ) -> Option<f64> {
-        self.invert_in(o, d, t0, t1, tau_star)
-    }
-
     /// The ray parameter in `[t0, t1]` at which the envelope's optical depth from t0
     /// reaches `tau_star` (closed form), or None beyond the medium.
     fn invert_in(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, tau_star: f64) -> Option<f64> {

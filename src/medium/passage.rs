@@ -341,7 +341,7 @@ mod tests {
                 // The inverse round-trips through the forward map, and so does the general one.
                 let tau = total.min(20.0) * rng.uniform();
                 let t = ps.invert(tau).expect("finite");
-                let general = m.free_flight_inverse(o, d, ps.t0, ps.t1, tau);
+                let general = m.collision_at_depth(o, d, t_max, tau);
                 if t <= ps.t1 {
                     let back = m.envelope_tau(o, d, ps.t0, t);
                     assert!(rel(back, tau) < 1e3 * bound, "{back} vs {tau}");
