@@ -69,7 +69,7 @@ struct BenchArgs {
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, medium_split,
-    /// emitter_equiangular, march_step); repeat for more. Default: a set per scene.
+    /// emitter_equiangular, sampler, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.
@@ -189,6 +189,10 @@ struct RenderArgs {
     /// scattering medium (overrides [render] emitter_equiangular): auto, on, off.
     #[arg(long, value_name = "NAME")]
     emitter_equiangular: Option<String>,
+    /// How the numbers of each sample are drawn (overrides [render] sampler): auto (=
+    /// sobol), independent, sobol.
+    #[arg(long, value_name = "NAME")]
+    sampler: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -262,7 +266,7 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
         DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES,
         LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-        MEDIUM_SPLIT_CHOICES, TRANSMITTANCE_CHOICES, pick,
+        MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -297,6 +301,9 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
         desc.render.emitter_equiangular =
             pick("--emitter-equiangular", e, EMITTER_EQUIANGULAR_CHOICES)
                 .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(x) = &a.sampler {
+        desc.render.sampler = pick("--sampler", x, SAMPLER_CHOICES).map_err(anyhow::Error::msg)?;
     }
     if let Some(step) = a.march_step {
         if !(step > 0.0 && step.is_finite()) {

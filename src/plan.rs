@@ -7,6 +7,7 @@ use std::fmt;
 use crate::integrator::footprint::Footprint;
 use crate::integrator::guide::Guide;
 use crate::light::LineSampling;
+use crate::math::rng::{SOBOL_DIMENSIONS, SOBOL_SAMPLES, Sampler};
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
@@ -98,6 +99,9 @@ pub struct Plan {
     /// The samples per pixel of the guide's training before the render (`guiding`;
     /// integrator::guide), or None: no guide.
     pub guide_training: Option<u32>,
+    /// How each sample's numbers are drawn (`sampler`; read by render::camera_sample from
+    /// the scene, recorded here for `render -v`).
+    pub sampler: Sampler,
     /// Human-readable lines: what was chosen and what is skipped.
     pub notes: Vec<String>,
 }
@@ -241,6 +245,7 @@ impl Plan {
             has_surfaces,
             emitters,
             emitter_equiangular,
+            sampler: r.sampler(),
             notes,
         }
     }
@@ -594,6 +599,13 @@ impl fmt::Display for Plan {
                 f,
                 "  guiding: directions learnt from {spp} spp before the render"
             )?;
+        }
+        match self.sampler {
+            Sampler::Sobol => writeln!(
+                f,
+                "  samples: the first {SOBOL_DIMENSIONS} numbers of each of the first {SOBOL_SAMPLES} samples of a pixel from its Owen-scrambled Sobol' points, the rest independent"
+            )?,
+            Sampler::Independent => writeln!(f, "  samples: every number independent")?,
         }
         for n in &self.notes {
             writeln!(f, "  skip: {n}")?;

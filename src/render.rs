@@ -15,6 +15,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::film::{Film, PixelStats};
+use crate::geometry::Ray;
 use crate::image::metrics::REL_MSE_EPSILON;
 use crate::integrator::SurfacePoint;
 use crate::integrator::guide::{Guide, Record};
@@ -215,9 +216,25 @@ fn train_guide(scene: &Scene, plan: &Plan, spp: u32) -> Option<Guide> {
     Guide::build(&rows.concat())
 }
 
-/// One sample of one pixel: the camera ray through a jittered point (the centre when the
-/// scene asks for one sample per pixel) and its radiance by the scene's integrator. Both
-/// integrators see the same ray for the same (seed, pixel, sample).
+/// The start of one sample of one pixel: its random stream (`[render] sampler`) and the
+/// camera ray through a point jittered by the stream's first two numbers (the pixel centre
+/// when the scene asks for one sample per pixel). Both integrators, and the replay, start
+/// every sample here.
+#[inline]
+pub fn camera_sample(scene: &Scene, x: usize, y: usize, sample: u64) -> (Ray, SampleRng) {
+    let (w, h) = (scene.render.width, scene.render.height);
+    let pixel = (y * w as usize + x) as u64;
+    let mut rng = SampleRng::for_sample(scene.render.sampler(), scene.render.seed, pixel, sample);
+    let (u, v) = if scene.render.spp == 1 {
+        (0.5, 0.5)
+    } else {
+        (rng.f64(), rng.f64())
+    };
+    (scene.camera.ray(x as f64 + u, y as f64 + v, w, h), rng)
+}
+
+/// One sample of one pixel: the radiance along [`camera_sample`]'s ray by the scene's
+/// integrator.
 #[inline]
 pub fn sample_pixel(
     scene: &Scene,
@@ -227,15 +244,7 @@ pub fn sample_pixel(
     sample: u64,
     c: &mut Counters,
 ) -> [f64; 3] {
-    let (w, h) = (scene.render.width, scene.render.height);
-    let pixel = (y * w as usize + x) as u64;
-    let mut rng = SampleRng::new(scene.render.seed, pixel, sample);
-    let (u, v) = if scene.render.spp == 1 {
-        (0.5, 0.5)
-    } else {
-        (rng.f64(), rng.f64())
-    };
-    let ray = scene.camera.ray(x as f64 + u, y as f64 + v, w, h);
+    let (ray, mut rng) = camera_sample(scene, x, y, sample);
     match settings {
         Settings::Path(s) => {
             let l = path::radiance(scene, s, ray, &mut rng, c);

@@ -9,8 +9,8 @@
 //!
 //! | what | where from |
 //! |---|---|
-//! | the random stream | `SampleRng::new(seed, y * width + x, N)` |
-//! | the camera ray | jittered by the stream's first two numbers (the pixel centre when spp = 1) |
+//! | the random stream | `SampleRng::for_sample(sampler, seed, y * width + x, N)` |
+//! | the camera ray | jittered by the stream's first two numbers (the pixel centre when spp = 1): `render::camera_sample` |
 //! | the value | `render::sample_pixel` (the render's own function) |
 //! | the trace | `integrator::path::radiance_traced` on the same ray and stream |
 
@@ -18,8 +18,7 @@ use std::fmt::Write as _;
 
 use crate::geometry::Ray;
 use crate::integrator::path::{self, Counters, TraceStep};
-use crate::math::rng::SampleRng;
-use crate::render::{Settings, sample_pixel};
+use crate::render::{Settings, camera_sample, sample_pixel};
 use crate::scene::Scene;
 
 /// One replayed sample.
@@ -62,13 +61,7 @@ pub fn replay(scene: &Scene, x: usize, y: usize, sample: u64) -> Result<Replay, 
     let radiance = sample_pixel(scene, &settings, x, y, sample, &mut c);
 
     // The same stream and ray as sample_pixel.
-    let mut rng = SampleRng::new(scene.render.seed, (y * w as usize + x) as u64, sample);
-    let (u, v) = if scene.render.spp == 1 {
-        (0.5, 0.5)
-    } else {
-        (rng.f64(), rng.f64())
-    };
-    let ray = scene.camera.ray(x as f64 + u, y as f64 + v, w, h);
+    let (ray, mut rng) = camera_sample(scene, x, y, sample);
     let mut trace = Vec::new();
     let trace_matches = match &settings {
         Settings::Path(plan) => {

@@ -8,7 +8,7 @@ use crate::SceneDesc;
 use crate::scene::desc::{
     DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES,
     LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-    MEDIUM_SPLIT_CHOICES, RenderDesc, TRANSMITTANCE_CHOICES,
+    MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -86,6 +86,7 @@ impl BenchConfig {
                 "emitter_equiangular" => {
                     r.emitter_equiangular = pick(k, v, EMITTER_EQUIANGULAR_CHOICES)?
                 }
+                "sampler" => r.sampler = pick(k, v, SAMPLER_CHOICES)?,
                 "march_step" => {
                     let step: f64 = v
                         .parse()
@@ -96,7 +97,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, sampler or march_step"
                 ),
             }
         }

@@ -19,6 +19,7 @@
 //! | `guiding` | `auto`, `off`, `on` |
 //! | `medium_split` | `auto`, `camera`, `none` |
 //! | `emitter_equiangular` | `auto`, `on`, `off` |
+//! | `sampler` | `auto`, `independent`, `sobol` |
 //! | `march_step` | metres, > 0 |
 //!
 //! | output (in `-o DIR`) | what |

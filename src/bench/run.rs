@@ -141,6 +141,10 @@ pub fn run_scene(
             let mut d = base.clone();
             d.render.spp = (*spp).max(2) as u32;
             d.render.seed = desc.render.seed.wrapping_add(0x9e37_79b9);
+            // Independent samples: the correction subtracts the reference's estimated
+            // variance, which only they estimate without bias (Sobol' points would
+            // overstate it, math::rng).
+            d.render.sampler = crate::scene::desc::SamplerChoice::Independent;
             let scene = Scene::build(&d)?;
             let t = Instant::now();
             let r = render_with(
@@ -165,7 +169,10 @@ pub fn run_scene(
             (
                 film_color(&r.film),
                 v,
-                format!("auto, {} spp, seed {}", r.stats.spp_done, d.render.seed),
+                format!(
+                    "auto, independent samples, {} spp, seed {}",
+                    r.stats.spp_done, d.render.seed
+                ),
             )
         }
     };

@@ -1,6 +1,18 @@
 //! Counter-based randomness: every number is a pure function of
 //! (seed, pixel, sample index, dimension), so a render is bit-identical for any thread count
 //! and any split of the sample range into shards.
+//!
+//! Two kinds of stream (`[render] sampler`):
+//! - **independent:** every number hashed from its coordinates;
+//! - **sobol:** the first [`SOBOL_DIMENSIONS`] numbers of each sample are the coordinates
+//!   of an Owen-scrambled, shuffled Sobol' point (Burley 2020, by the `sobol_burley`
+//!   crate), scrambled per pixel; the numbers after them are independent. The sample
+//!   indices of one pixel then fill the unit cube evenly: any 2^k consecutive indices from
+//!   a multiple of 2^k stratify each dimension into 2^k intervals, and dimensions 0 and 1
+//!   (the pixel jitter) form a (0, k, 2)-net. Each point is still uniform on its own, so
+//!   every estimator stays unbiased; its error falls faster than 1 / sqrt(spp) wherever
+//!   the integrand is not all noise (the pixel's edges, the first bounce's light).
+//!   Samples from index [`SOBOL_SAMPLES`] on are independent.
 
 /// A 64-bit finaliser with good avalanche (Pelle Evensen's "moremur").
 #[inline(always)]
@@ -13,11 +25,30 @@ pub fn mix64(mut x: u64) -> u64 {
     x
 }
 
+/// How the numbers of a sample are drawn (module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sampler {
+    Independent,
+    Sobol,
+}
+
+/// The dimensions of a sample that come from its Sobol' point (the crate's table).
+pub const SOBOL_DIMENSIONS: u32 = sobol_burley::NUM_DIMENSIONS;
+
+/// The sample indices the Sobol' points cover (the crate's 16-bit index).
+pub const SOBOL_SAMPLES: u64 = 1 << 16;
+
 /// The random stream of one sample of one pixel; `dim` counts the numbers drawn so far.
 #[derive(Clone, Debug)]
 pub struct SampleRng {
     key: u64,
     dim: u64,
+    /// The dimensions drawn from the Sobol' point (0: an independent stream).
+    sobol_dims: u32,
+    /// The shuffled sample index, bits reversed, as `sobol_burley::parts` takes it.
+    sobol_index_rev: u32,
+    /// The pixel's scrambling seed.
+    sobol_seed: u32,
 }
 
 impl SampleRng {
@@ -29,7 +60,38 @@ impl SampleRng {
         SampleRng {
             key: mix64(key),
             dim: 0,
+            sobol_dims: 0,
+            sobol_index_rev: 0,
+            sobol_seed: 0,
         }
+    }
+
+    /// The stream of sample `sample` of pixel `pixel` under `seed`, drawn as `sampler`
+    /// says. With [`Sampler::Sobol`] its numbers after the first [`SOBOL_DIMENSIONS`] (and
+    /// all of them from sample [`SOBOL_SAMPLES`] on) are those of [`SampleRng::new`].
+    pub fn for_sample(sampler: Sampler, seed: u64, pixel: u64, sample: u64) -> Self {
+        let mut r = SampleRng::new(seed, pixel, sample);
+        if sampler == Sampler::Sobol && sample < SOBOL_SAMPLES {
+            use sobol_burley::parts::{hash, owen_scramble_rev};
+            let pixel_seed = mix64(
+                mix64(seed ^ 0x50B0_1000_0000_0000) ^ pixel.wrapping_mul(0xC2B2_AE3D_27D4_EB4F),
+            );
+            r.sobol_seed = (pixel_seed >> 32) as u32;
+            // The index shuffled by a nested scramble of its own, which keeps every aligned
+            // run of 2^k indices a run of 2^k points of the sequence.
+            r.sobol_index_rev =
+                owen_scramble_rev((sample as u32).reverse_bits(), hash(pixel_seed as u32));
+            r.sobol_dims = SOBOL_DIMENSIONS;
+        }
+        r
+    }
+
+    /// Coordinate `d` of the sample's scrambled Sobol' point, as 32 bits of a fraction.
+    #[inline(always)]
+    fn sobol(&self, d: u32) -> u32 {
+        use sobol_burley::parts::{hash, owen_scramble_rev, sobol_rev};
+        let scramble = hash(self.sobol_seed ^ hash(d.wrapping_add(0x9E37_79B9)));
+        owen_scramble_rev(sobol_rev(self.sobol_index_rev, d), scramble).reverse_bits()
     }
 
     /// How many numbers have been drawn.
@@ -39,7 +101,12 @@ impl SampleRng {
 
     #[inline(always)]
     fn next_u64(&mut self) -> u64 {
-        let x = mix64(self.key ^ self.dim.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        let mut x = mix64(self.key ^ self.dim.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        if self.dim < u64::from(self.sobol_dims) {
+            // The point's coordinate in the high bits; the independent low bits place the
+            // number uniformly inside the point's 2^-32 interval.
+            x = (u64::from(self.sobol(self.dim as u32)) << 32) | (x & 0xFFFF_FFFF);
+        }
         self.dim += 1;
         x
     }
@@ -109,6 +176,173 @@ mod tests {
         let cov = sxy / nf - sx / nf * sy / nf;
         let corr = cov * 12.0;
         assert!((corr * nf.sqrt()).abs() < 4.0, "corr {corr}");
+    }
+
+    /// The numbers of samples `samples` of one pixel in dimensions `dims`, Sobol' streams.
+    fn sobol_points(pixel: u64, samples: std::ops::Range<u64>, dims: &[u64]) -> Vec<Vec<f64>> {
+        samples
+            .map(|s| {
+                let mut r = SampleRng::for_sample(Sampler::Sobol, 3, pixel, s);
+                let mut out = vec![0.0; dims.len()];
+                for d in 0..=*dims.iter().max().unwrap() {
+                    let x = r.f64();
+                    if let Some(k) = dims.iter().position(|&e| e == d) {
+                        out[k] = x;
+                    }
+                }
+                out
+            })
+            .collect()
+    }
+
+    #[test]
+    fn sobol_jitter_is_a_0_k_2_net_for_every_aligned_power_of_two_run() {
+        // 2^k points of dims 0 and 1 from an aligned run of indices: every box of
+        // 2^a x 2^(k-a) cells holds exactly one point. Independent numbers fail this at
+        // once (the chance that 256 of them fill 256 cells is 256!/256^256).
+        for (pixel, start, k) in [(0u64, 0u64, 8u32), (17, 256, 8), (5, 0, 10), (9, 3072, 10)] {
+            let n = 1u64 << k;
+            let pts = sobol_points(pixel, start..start + n, &[0, 1]);
+            for a in 0..=k {
+                let (nx, ny) = (1u64 << a, 1u64 << (k - a));
+                let mut seen = vec![false; n as usize];
+                for p in &pts {
+                    let (i, j) = ((p[0] * nx as f64) as u64, (p[1] * ny as f64) as u64);
+                    let cell = (i * ny + j) as usize;
+                    assert!(
+                        !seen[cell],
+                        "pixel {pixel}, run {start}, box {nx}x{ny}: two points"
+                    );
+                    seen[cell] = true;
+                }
+            }
+        }
+        let mut r = SampleRng::new(3, 0, 0);
+        let mut cells = [false; 256];
+        let filled = (0..256)
+            .filter(|_| {
+                let c = (r.f64() * 16.0) as usize * 16 + (r.f64() * 16.0) as usize;
+                !std::mem::replace(&mut cells[c], true)
+            })
+            .count();
+        assert!(
+            filled < 200,
+            "independent points filled {filled} of 256 cells"
+        );
+    }
+
+    #[test]
+    fn sobol_stratifies_every_dimension_it_covers() {
+        // Each of the first SOBOL_DIMENSIONS numbers, over 2^9 consecutive samples: one per
+        // interval of 1/512.
+        let dims: Vec<u64> = vec![2, 3, 7, 31, 64, 130, u64::from(SOBOL_DIMENSIONS) - 1];
+        let n = 512;
+        let pts = sobol_points(11, 512..512 + n, &dims);
+        for (k, d) in dims.iter().enumerate() {
+            let mut seen = vec![false; n as usize];
+            for p in &pts {
+                let cell = (p[k] * n as f64) as usize;
+                assert!(!seen[cell], "dimension {d}: two samples in interval {cell}");
+                seen[cell] = true;
+            }
+        }
+    }
+
+    #[test]
+    fn sobol_streams_are_independent_beyond_their_dimensions_and_samples() {
+        let nth = |sampler, s, d| SampleRng::for_sample(sampler, 4, 6, s).nth(d);
+        let covered = SOBOL_DIMENSIONS as usize;
+        for d in [covered, covered + 1, covered + 40] {
+            assert_eq!(nth(Sampler::Sobol, 5, d), nth(Sampler::Independent, 5, d));
+        }
+        for d in [0, 1, 2, covered - 1] {
+            assert_ne!(nth(Sampler::Sobol, 5, d), nth(Sampler::Independent, 5, d));
+            let s = SOBOL_SAMPLES + 3;
+            assert_eq!(nth(Sampler::Sobol, s, d), nth(Sampler::Independent, s, d));
+        }
+        // The independent sampler is SampleRng::new.
+        assert_eq!(
+            nth(Sampler::Independent, 5, 3),
+            SampleRng::new(4, 6, 5).nth(3)
+        );
+    }
+
+    #[test]
+    fn sobol_points_are_uniform_and_scrambled_apart_from_pixel_to_pixel() {
+        // One sample index over many pixels: each pixel's own scramble makes the numbers
+        // uniform (mean 1/2, variance 1/12) and uncorrelated between neighbours; one
+        // scramble for all would give the same number everywhere.
+        let n = 20_000u64;
+        for (s, d) in [(0u64, 0u64), (1, 1), (6, 2), (100, 77)] {
+            let xs: Vec<f64> = (0..=n)
+                .map(|p| {
+                    let mut r = SampleRng::for_sample(Sampler::Sobol, 9, p, s);
+                    (0..d).for_each(|_| {
+                        r.f64();
+                    });
+                    r.f64()
+                })
+                .collect();
+            let nf = n as f64;
+            let mean = xs[..n as usize].iter().sum::<f64>() / nf;
+            let var = xs[..n as usize]
+                .iter()
+                .map(|x| (x - mean).powi(2))
+                .sum::<f64>()
+                / nf;
+            let z = (mean - 0.5) / (1.0f64 / 12.0 / nf).sqrt();
+            assert!(z.abs() < 4.0, "sample {s} dim {d}: z = {z}");
+            assert!(
+                (var - 1.0 / 12.0).abs() < 0.003,
+                "sample {s} dim {d}: var = {var}"
+            );
+            let corr = 12.0 * (xs.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / nf - mean * mean);
+            assert!(
+                (corr * nf.sqrt()).abs() < 4.0,
+                "sample {s} dim {d}: corr {corr}"
+            );
+        }
+    }
+
+    #[test]
+    fn sobol_integrates_a_smooth_pixel_far_better_than_independent_samples() {
+        // f(x, y) = exp(x y) over the unit square, 256 samples per pixel, 400 pixels:
+        // unbiased (the mean of the estimates within 4 standard errors of the exact
+        // integral), and the estimates' variance far below the independent estimator's
+        // sigma^2 / 256 (for a smooth integrand scrambled nets give about N^-3).
+        let exact = 1.317_902_151_454_403_8; // sum_k 1 / (k! (k + 1)^2)
+        let sigma2 = {
+            // E[f^2] - I^2 with E[f^2] = sum_k 2^k / (k! (k + 1)^2).
+            let (mut e2, mut term) = (0.0, 1.0);
+            for k in 0..40 {
+                if k > 0 {
+                    term *= 2.0 / f64::from(k);
+                }
+                e2 += term / f64::from((k + 1) * (k + 1));
+            }
+            e2 - exact * exact
+        };
+        let (n, pixels) = (256u64, 400u64);
+        let est: Vec<f64> = (0..pixels)
+            .map(|p| {
+                (0..n)
+                    .map(|s| {
+                        let mut r = SampleRng::for_sample(Sampler::Sobol, 1, p, s);
+                        (r.f64() * r.f64()).exp()
+                    })
+                    .sum::<f64>()
+                    / n as f64
+            })
+            .collect();
+        let mean = est.iter().sum::<f64>() / pixels as f64;
+        let var = est.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (pixels - 1) as f64;
+        let z = (mean - exact) / (var / pixels as f64).sqrt();
+        assert!(z.abs() < 4.0, "mean {mean} against {exact}: z = {z}");
+        let iid = sigma2 / n as f64;
+        assert!(
+            var < iid / 100.0,
+            "variance {var:e} against independent {iid:e}"
+        );
     }
 
     impl SampleRng {

@@ -1,5 +1,6 @@
 //! `render --target-error`: adaptive sampling stops converged pixels, its error estimate is
-//! honest against an independent high-spp reference, and it stays deterministic.
+//! honest against an independent high-spp reference (an upper bound with Sobol' points),
+//! and it stays deterministic.
 
 use crate::common;
 
@@ -116,22 +117,22 @@ fn adaptive_render_is_deterministic_across_thread_counts() {
     assert_eq!(plain.film.pixels[i], a.film.pixels[i]);
 }
 
-#[test]
-fn error_estimate_is_honest_against_a_high_spp_reference() {
-    let scene = common::scene(SCENE);
-    let e = 0.01;
-    let r = adaptive(&scene, e, Some(2), 4096);
+/// The adaptive render of SCENE under `sampler` (stopping at relative error 0.01) against
+/// an independent high-spp reference: the share of pixel errors within 1.96 estimated
+/// standard errors, the measured relMSE over the one the film's variances predict, and the
+/// number of values.
+fn error_against_estimate(sampler: &str) -> (f64, f64, usize) {
+    let text = SCENE.replace("seed = 11", &format!("seed = 11\nsampler = \"{sampler}\""));
+    let r = adaptive(&common::scene(&text), 0.01, Some(2), 4096);
     // An independent reference: another seed, many samples.
     let reference = common::run(
         &common::scene(
             &SCENE
-                .replace("seed = 11", "seed = 12345")
+                .replace("seed = 11", "seed = 12345\nsampler = \"independent\"")
                 .replace("spp = 4096", "spp = 2048"),
         ),
         Some(2),
     );
-    // Coverage: the error of each plane pixel against the reference, in units of the
-    // estimated standard error of the difference, is within 1.96 about 95% of the time.
     let (mut inside, mut total) = (0usize, 0usize);
     let (mut actual, mut predicted) = (0.0, 0.0);
     for (t, rf) in r.film.pixels.iter().zip(&reference.film.pixels) {
@@ -150,19 +151,49 @@ fn error_estimate_is_honest_against_a_high_spp_reference() {
         }
     }
     let coverage = inside as f64 / total as f64;
+    let ratio = actual / predicted;
+    eprintln!(
+        "{sampler}: coverage {coverage:.4} of {total}, measured / predicted relMSE {ratio:.3}"
+    );
+    (coverage, ratio, total)
+}
+
+#[test]
+fn error_estimate_is_honest_against_a_high_spp_reference() {
+    // Independent samples: the film's variance of the mean is unbiased, so the error of
+    // each plane pixel against the reference, in units of the estimated standard error of
+    // the difference, is within 1.96 about 95% of the time, and the relMSE it predicts
+    // equals the one measured within their noise (each term is about a chi-square with
+    // one degree of freedom: relative sd sqrt(2 / n)).
+    let (coverage, ratio, total) = error_against_estimate("independent");
     // Binomial standard error of a 95% coverage over `total` values, 4 sigma either way.
     let se = (0.95 * 0.05 / total as f64).sqrt();
     assert!(
         (coverage - 0.95).abs() < 4.0 * se + 0.01,
         "coverage {coverage:.3} of {total} values"
     );
-    // The relMSE the estimate predicts against the one measured: equal within their noise
-    // (each term is about a chi-square with one degree of freedom: relative sd sqrt(2 / n)).
-    let ratio = actual / predicted;
-    eprintln!("coverage {coverage:.4} of {total}, measured / predicted relMSE {ratio:.3}");
     let sd = (2.0 / total as f64).sqrt();
     assert!(
         (ratio - 1.0).abs() < 4.0 * sd,
         "measured / predicted relMSE = {ratio:.3} (sd {sd:.3})"
+    );
+}
+
+#[test]
+fn error_estimate_is_an_upper_bound_with_sobol_points() {
+    // Sobol' points (the default): the sample variance of stratified samples overstates
+    // the error of their mean, so the film's estimate is conservative: at least 95% of the
+    // errors within 1.96 estimated standard errors, and the relMSE measured clearly below
+    // the one predicted. Both would fail if the points did worse than independent ones.
+    let (coverage, ratio, total) = error_against_estimate("sobol");
+    let se = (0.95 * 0.05 / total as f64).sqrt();
+    assert!(
+        coverage > 0.95 - 4.0 * se,
+        "coverage {coverage:.3} of {total} values"
+    );
+    let sd = (2.0 / total as f64).sqrt();
+    assert!(
+        ratio + 4.0 * sd < 1.0,
+        "measured / predicted relMSE = {ratio:.3} (sd {sd:.3}): not below 1"
     );
 }

@@ -20,6 +20,7 @@ mod pbr;
 mod properties;
 mod raster;
 mod reference;
+mod sampler;
 mod shards;
 mod stress;
 mod surfaces;

@@ -46,7 +46,8 @@ pub use render::{
     EmitterEquiangularChoice, GUIDING_CHOICES, GuidingChoice, IntegratorKind,
     LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LineSamplingChoice,
     LitSurfaceSamplingChoice, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, MediumSamplingChoice,
-    MediumSplitChoice, RenderDesc, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick,
+    MediumSplitChoice, RenderDesc, SAMPLER_CHOICES, SamplerChoice, TRANSMITTANCE_CHOICES,
+    TransmittanceChoice, pick,
 };
 
 /// The whole scene file, validated value by value.

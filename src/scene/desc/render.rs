@@ -67,6 +67,16 @@ pub enum GuidingChoice {
     On,
 }
 
+/// How the numbers of each sample are drawn (math::rng): "auto" is Sobol'.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplerChoice {
+    Auto,
+    /// Every number independent of every other.
+    Independent,
+    /// The first numbers of each sample from an Owen-scrambled Sobol' point per pixel.
+    Sobol,
+}
+
 /// How a ray segment through a scattering medium chooses between its collision and what
 /// lies beyond it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -144,6 +154,13 @@ pub const MEDIUM_SPLIT_CHOICES: &[(&str, MediumSplitChoice)] = &[
     ("none", MediumSplitChoice::None),
 ];
 
+/// The words of `sampler` and what they mean.
+pub const SAMPLER_CHOICES: &[(&str, SamplerChoice)] = &[
+    ("auto", SamplerChoice::Auto),
+    ("independent", SamplerChoice::Independent),
+    ("sobol", SamplerChoice::Sobol),
+];
+
 /// The words of `emitter_equiangular` and what they mean.
 pub const EMITTER_EQUIANGULAR_CHOICES: &[(&str, EmitterEquiangularChoice)] = &[
     ("auto", EmitterEquiangularChoice::Auto),
@@ -183,6 +200,18 @@ pub struct RenderDesc {
     pub guiding: GuidingChoice,
     pub medium_split: MediumSplitChoice,
     pub emitter_equiangular: EmitterEquiangularChoice,
+    pub sampler: SamplerChoice,
+}
+
+impl RenderDesc {
+    /// The sampler `sampler` asks for ("auto": Sobol').
+    pub fn sampler(&self) -> crate::math::rng::Sampler {
+        use crate::math::rng::Sampler;
+        match self.sampler {
+            SamplerChoice::Independent => Sampler::Independent,
+            SamplerChoice::Auto | SamplerChoice::Sobol => Sampler::Sobol,
+        }
+    }
 }
 
 impl Default for RenderDesc {
@@ -203,6 +232,7 @@ impl Default for RenderDesc {
             guiding: GuidingChoice::Auto,
             medium_split: MediumSplitChoice::Auto,
             emitter_equiangular: EmitterEquiangularChoice::Auto,
+            sampler: SamplerChoice::Auto,
         }
     }
 }
@@ -223,6 +253,7 @@ const RENDER_KEYS: &[&str] = &[
     "guiding",
     "medium_split",
     "emitter_equiangular",
+    "sampler",
 ];
 
 pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
@@ -266,6 +297,7 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             d.emitter_equiangular,
             EMITTER_EQUIANGULAR_CHOICES,
         )?,
+        sampler: t.choice("sampler", d.sampler, SAMPLER_CHOICES)?,
     };
     t.finish(RENDER_KEYS)?;
     Ok(r)

@@ -1,0 +1,111 @@
+//! `[render] sampler`: Sobol' points (the default) and independent numbers estimate the same
+//! image, the key and the flag are read and refused as the others are, and `render -v`
+//! names the choice. The points' own properties (nets, stratification, uniformity,
+//! independence beyond their dimensions) are unit tests of math::rng.
+
+use std::path::Path;
+
+use crate::common;
+
+/// `scenes/NAME.toml` at a small size with `sampler`, `spp` and `seed` set.
+fn scene_file(name: &str, sampler: &str, spp: u32, seed: u64) -> verity::Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
+    let mut desc = verity::SceneDesc::load(&path).unwrap();
+    desc.render.width = 40;
+    desc.render.height = 30;
+    desc.render.spp = spp;
+    desc.render.seed = seed;
+    desc.render.sampler =
+        verity::scene::desc::pick("sampler", sampler, verity::scene::desc::SAMPLER_CHOICES)
+            .unwrap();
+    verity::Scene::build(&desc).unwrap()
+}
+
+#[test]
+fn sobol_points_and_independent_numbers_give_the_same_images() {
+    // Fog lit by lights inside it (a spot; a spot, a line and a point light), a surfaces
+    // scene under both kinds of light and the environment, and the showcase: per block of
+    // a 4 x 4 grid and over the whole image, the two means agree within their variances.
+    // With Sobol' points the film's variance overstates the error (math::rng), which only
+    // makes this test stricter on the independent side's bias.
+    let cases = [
+        ("spot", 256),
+        ("bench/three_lights_fog", 128),
+        ("bench/surfaces", 256),
+        ("showcase", 64),
+    ];
+    let nb = 4;
+    let mut failures = Vec::new();
+    for (name, spp) in cases {
+        let sobol = common::blocks(&common::run(&scene_file(name, "sobol", spp, 41), None), nb);
+        let indep = common::blocks(
+            &common::run(&scene_file(name, "independent", spp, 42), None),
+            nb,
+        );
+        for (k, (a, b)) in indep.iter().zip(&sobol).enumerate() {
+            // A block that sees only the uniform environment is exact on both sides.
+            if a.1 + b.1 == 0.0 {
+                if a.0 != b.0 {
+                    failures.push(format!("{name} block {k}: exact {} against {}", b.0, a.0));
+                }
+                continue;
+            }
+            let z = (b.0 - a.0) / (a.1 + b.1).sqrt();
+            // 17 values per scene, 4 scenes: 4.5 sigma is a one-in-2000 event for all.
+            if z.is_nan() || z.abs() > 4.5 {
+                failures.push(format!(
+                    "{name} block {k}: sobol {} independent {} (z {z:.2})",
+                    b.0, a.0
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn the_sampler_key_and_flag_are_read_and_a_wrong_word_names_the_right_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/spot.toml");
+    let run = |extra: &[&str], out: &str| {
+        let o = common::cli::verity()
+            .args([
+                "render", "-v", "--spp", "2", "--width", "8", "--height", "6",
+            ])
+            .arg(&scene)
+            .arg("-o")
+            .arg(dir.path().join(out))
+            .args(extra)
+            .output()
+            .unwrap();
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let (ok, err) = run(&[], "a");
+    assert!(ok, "{err}");
+    assert!(err.contains("Owen-scrambled Sobol' points"), "{err}");
+    let (ok, err) = run(&["--sampler", "independent"], "b");
+    assert!(ok, "{err}");
+    assert!(err.contains("samples: every number independent"), "{err}");
+    let (ok, err) = run(&["--sampler", "halton"], "c");
+    assert!(!ok);
+    assert!(
+        err.contains("--sampler `halton` is not one of \"auto\", \"independent\", \"sobol\""),
+        "{err}"
+    );
+    assert!(
+        !dir.path().join("c.exr").exists(),
+        "a refused render wrote its EXR"
+    );
+    // In a scene file: the key, its line, and the words that would be right.
+    let text = "[render]\nwidth = 4\nheight = 4\nsampler = \"random\"\n[camera]\neye = [0.0, 0.0, 1.0]\ntarget = [0.0, 0.0, 0.0]\n";
+    let e = common::scene_error_in(text, dir.path());
+    assert!(e.contains("sampler"), "{e}");
+    assert!(e.contains("test.toml:4"), "{e}");
+    assert!(
+        e.contains("\"independent\"") && e.contains("\"sobol\""),
+        "{e}"
+    );
+}
