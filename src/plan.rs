@@ -603,7 +603,7 @@ impl fmt::Display for Plan {
         match self.sampler {
             Sampler::Sobol => writeln!(
                 f,
-                "  samples: the first {SOBOL_DIMENSIONS} numbers of each of the first {SOBOL_SAMPLES} samples of a pixel from its Owen-scrambled Sobol' points, the rest independent"
+                "  samples: the first {SOBOL_DIMENSIONS} numbers of each of the first {SOBOL_SAMPLES} samples of a pixel from its Owen-scrambled Sobol' points (padded: runs of four, each shuffled apart), the rest independent"
             )?,
             Sampler::Independent => writeln!(f, "  samples: every number independent")?,
         }

@@ -4,12 +4,13 @@
 //!
 //! Two kinds of stream (`[render] sampler`):
 //! - **independent:** every number hashed from its coordinates;
-//! - **sobol:** the first [`SOBOL_DIMENSIONS`] numbers of each sample are the coordinates
-//!   of an Owen-scrambled, shuffled Sobol' point (Burley 2020, by the `sobol_burley`
-//!   crate), scrambled per pixel; the numbers after them are independent. The sample
-//!   indices of one pixel then fill the unit cube evenly: any 2^k consecutive indices from
-//!   a multiple of 2^k stratify each dimension into 2^k intervals, and dimensions 0 and 1
-//!   (the pixel jitter) form a (0, k, 2)-net. Each point is still uniform on its own, so
+//! - **sobol:** the first [`SOBOL_DIMENSIONS`] numbers of each sample come from padded,
+//!   Owen-scrambled, shuffled Sobol' points (Burley 2020, by the `sobol_burley` crate),
+//!   scrambled per pixel: in runs of four, each run the first four Sobol' dimensions under
+//!   its own shuffle of the sample indices. The numbers after them are independent. Any
+//!   2^k consecutive indices from a multiple of 2^k then stratify each number into 2^k
+//!   intervals, and each pair of numbers within a run (the pixel jitter is the first)
+//!   forms a (0, k, 2)-net; numbers of different runs are independent of each other. Each point is still uniform on its own, so
 //!   every estimator stays unbiased; its error falls faster than 1 / sqrt(spp) wherever
 //!   the integrand is not all noise (the pixel's edges, the first bounce's light).
 //!   Samples from index [`SOBOL_SAMPLES`] on are independent.
@@ -45,7 +46,7 @@ pub struct SampleRng {
     dim: u64,
     /// The dimensions drawn from the Sobol' point (0: an independent stream).
     sobol_dims: u32,
-    /// The shuffled sample index, bits reversed, as `sobol_burley::parts` takes it.
+    /// The sample index, bits reversed, as `sobol_burley::parts` takes it.
     sobol_index_rev: u32,
     /// The pixel's scrambling seed.
     sobol_seed: u32,
@@ -72,26 +73,31 @@ impl SampleRng {
     pub fn for_sample(sampler: Sampler, seed: u64, pixel: u64, sample: u64) -> Self {
         let mut r = SampleRng::new(seed, pixel, sample);
         if sampler == Sampler::Sobol && sample < SOBOL_SAMPLES {
-            use sobol_burley::parts::{hash, owen_scramble_rev};
             let pixel_seed = mix64(
                 mix64(seed ^ 0x50B0_1000_0000_0000) ^ pixel.wrapping_mul(0xC2B2_AE3D_27D4_EB4F),
             );
             r.sobol_seed = (pixel_seed >> 32) as u32;
-            // The index shuffled by a nested scramble of its own, which keeps every aligned
-            // run of 2^k indices a run of 2^k points of the sequence.
-            r.sobol_index_rev =
-                owen_scramble_rev((sample as u32).reverse_bits(), hash(pixel_seed as u32));
+            r.sobol_index_rev = (sample as u32).reverse_bits();
             r.sobol_dims = SOBOL_DIMENSIONS;
         }
         r
     }
 
-    /// Coordinate `d` of the sample's scrambled Sobol' point, as 32 bits of a fraction.
+    /// Number `d` of the sample from its padded Sobol' points, as 32 bits of a fraction:
+    /// the numbers come in runs of four, each run the first four dimensions of the Sobol'
+    /// sequence under a shuffle of the sample indices of its own (a nested scramble, which
+    /// keeps every aligned run of 2^k indices a run of 2^k points), each number under a
+    /// scramble of its own. One sequence over all 256 dimensions would pair dimensions
+    /// whose 2-D projections are poor: (105, 226) integrated a smooth function 5 times
+    /// worse than independent numbers at 256 samples (a test below).
     #[inline(always)]
     fn sobol(&self, d: u32) -> u32 {
         use sobol_burley::parts::{hash, owen_scramble_rev, sobol_rev};
-        let scramble = hash(self.sobol_seed ^ hash(d.wrapping_add(0x9E37_79B9)));
-        owen_scramble_rev(sobol_rev(self.sobol_index_rev, d), scramble).reverse_bits()
+        const LANE: [u32; 4] = [0x912F_69BA, 0x174F_18AB, 0x691E_72CA, 0xB40C_C1B8];
+        let run_seed = hash(self.sobol_seed ^ hash((d >> 2).wrapping_add(0x9E37_79B9)));
+        let index = owen_scramble_rev(self.sobol_index_rev, run_seed);
+        let scramble = hash(run_seed ^ LANE[(d & 3) as usize]);
+        owen_scramble_rev(sobol_rev(index, d & 3), scramble).reverse_bits()
     }
 
     /// How many numbers have been drawn.
@@ -343,6 +349,57 @@ mod tests {
             var < iid / 100.0,
             "variance {var:e} against independent {iid:e}"
         );
+    }
+
+    #[test]
+    fn no_two_dimensions_integrate_worse_than_independent_numbers() {
+        // exp(x y) over pairs of dimensions (x, y), 256 samples per pixel, 32 pixels: the
+        // RMSE against the exact integral, over the independent estimator's sqrt(sigma^2 /
+        // 256). Every pair within a run of four comes from the first four Sobol'
+        // dimensions: far better than independent. Pairs across runs are independently
+        // shuffled: no worse (1.6 is 4 standard deviations of a chi-square with 32 degrees
+        // of freedom). One sequence over all 256 dimensions failed this: (105, 226) gave
+        // 5.1 (the padding's reason).
+        let exact = 1.317_902_151_454_403_8;
+        let iid = (0.105_069_7_f64 / 256.0).sqrt(); // sigma^2 of exp(x y): E[f^2] - I^2
+        let dims = SOBOL_DIMENSIONS as usize;
+        let (n, pixels) = (256usize, 32u64);
+        let draws: Vec<Vec<f64>> = (0..pixels)
+            .flat_map(|p| {
+                (0..n as u64).map(move |s| {
+                    let mut r = SampleRng::for_sample(Sampler::Sobol, 1, p, s);
+                    (0..dims).map(|_| r.f64()).collect()
+                })
+            })
+            .collect();
+        let ratio = |d: usize, e: usize| {
+            let se: f64 = draws
+                .chunks(n)
+                .map(|px| {
+                    let est = px.iter().map(|x| (x[d] * x[e]).exp()).sum::<f64>() / n as f64;
+                    (est - exact).powi(2)
+                })
+                .sum();
+            (se / pixels as f64).sqrt() / iid
+        };
+        let mut pairs: Vec<(usize, usize)> = (0..dims - 1).map(|d| (d, d + 1)).collect();
+        pairs.extend(
+            (0..dims)
+                .map(|d| (d, (7 * d + 3) % dims))
+                .filter(|(d, e)| d != e),
+        );
+        pairs.extend([(105, 226), (0, 255), (2, 130)]);
+        for (d, e) in pairs {
+            let r = ratio(d, e);
+            if d / 4 == e / 4 {
+                assert!(
+                    r < 0.25,
+                    "dimensions {d} and {e} of one run: {r:.2} of independent"
+                );
+            } else {
+                assert!(r < 1.6, "dimensions {d} and {e}: {r:.2} of independent");
+            }
+        }
     }
 
     impl SampleRng {
