@@ -64,6 +64,37 @@ fn sobol_points_and_independent_numbers_give_the_same_images() {
 }
 
 #[test]
+fn sobol_pixel_errors_stay_within_the_films_estimate() {
+    // Pixel by pixel against a reference of independent samples (its variance honest):
+    // the squared errors in units of both estimated variances average at most about 1
+    // (the Sobol' side's estimate is an upper bound, math::rng). Block means cannot see a
+    // sampler whose pixels err beyond their estimate in both directions; this can.
+    for (name, spp, ref_spp) in [("spot", 256, 2048), ("bench/three_lights_fog", 128, 1024)] {
+        let test = common::run(&scene_file(name, "sobol", spp, 51), None);
+        let reference = common::run(&scene_file(name, "independent", ref_spp, 52), None);
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (t, r) in test.film.pixels.iter().zip(&reference.film.pixels) {
+            let (vt, vr) = (t.var_of_mean(), r.var_of_mean());
+            for c in 0..3 {
+                let v = vt[c] + vr[c];
+                if v > 0.0 {
+                    sum += (t.mean[c] - r.mean[c]).powi(2) / v;
+                    n += 1;
+                }
+            }
+        }
+        // Each term about a chi-square with one degree of freedom (sd sqrt(2) / sqrt(n) of
+        // the mean); 4 sd above 1 allows for the reference's heavy tails.
+        let mean = sum / n as f64;
+        let limit = 1.0 + 4.0 * (2.0 / n as f64).sqrt();
+        assert!(
+            mean < limit,
+            "{name}: mean squared z {mean:.3} over {n} values (limit {limit:.3})"
+        );
+    }
+}
+
+#[test]
 fn the_sampler_key_and_flag_are_read_and_a_wrong_word_names_the_right_ones() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/spot.toml");
