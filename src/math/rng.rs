@@ -33,8 +33,9 @@ pub enum Sampler {
     Sobol,
 }
 
-/// The dimensions of a sample that come from its Sobol' point (the crate's table).
-pub const SOBOL_DIMENSIONS: u32 = sobol_burley::NUM_DIMENSIONS;
+/// The numbers of a sample that come from its Sobol' points: the pixel jitter and the
+/// first vertices' choices (more measured no better: docs/PERFORMANCE.md).
+pub const SOBOL_DIMENSIONS: u32 = 16;
 
 /// The sample indices the Sobol' points cover (the crate's 16-bit index).
 pub const SOBOL_SAMPLES: u64 = 1 << 16;
@@ -50,6 +51,10 @@ pub struct SampleRng {
     sobol_index_rev: u32,
     /// The pixel's scrambling seed.
     sobol_seed: u32,
+    /// The run of four numbers loaded in `run` (u32::MAX: none yet).
+    run_id: u32,
+    /// That run's four numbers, 32 bits of a fraction each.
+    run: [u32; 4],
 }
 
 impl SampleRng {
@@ -64,6 +69,8 @@ impl SampleRng {
             sobol_dims: 0,
             sobol_index_rev: 0,
             sobol_seed: 0,
+            run_id: u32::MAX,
+            run: [0; 4],
         }
     }
 
@@ -83,21 +90,25 @@ impl SampleRng {
         r
     }
 
-    /// Number `d` of the sample from its padded Sobol' points, as 32 bits of a fraction:
-    /// the numbers come in runs of four, each run the first four dimensions of the Sobol'
-    /// sequence under a shuffle of the sample indices of its own (a nested scramble, which
-    /// keeps every aligned run of 2^k indices a run of 2^k points), each number under a
-    /// scramble of its own. One sequence over all 256 dimensions would pair dimensions
-    /// whose 2-D projections are poor: (105, 226) integrated a smooth function 5 times
-    /// worse than independent numbers at 256 samples (a test below).
-    #[inline(always)]
-    fn sobol(&self, d: u32) -> u32 {
-        use sobol_burley::parts::{hash, owen_scramble_rev, sobol_rev};
+    /// Run `k` of the sample's padded Sobol' points: four numbers, 32 bits of a fraction
+    /// each, the first four dimensions of the Sobol' sequence under a shuffle of the sample
+    /// indices of the run's own (a nested scramble, which keeps every aligned run of 2^k
+    /// indices a run of 2^k points), each number under a scramble of its own. One sequence
+    /// over many dimensions would pair dimensions whose 2-D projections are poor: its
+    /// (105, 226) integrated a smooth function 5 times worse than independent numbers at
+    /// 256 samples (a test below).
+    #[inline]
+    fn sobol_run(&self, k: u32) -> [u32; 4] {
+        use sobol_burley::parts::{
+            Int4, hash, hash_int4, owen_scramble_int4_rev, owen_scramble_rev, sobol_int4_rev,
+        };
         const LANE: [u32; 4] = [0x912F_69BA, 0x174F_18AB, 0x691E_72CA, 0xB40C_C1B8];
-        let run_seed = hash(self.sobol_seed ^ hash((d >> 2).wrapping_add(0x9E37_79B9)));
+        let run_seed = hash(self.sobol_seed ^ hash(k.wrapping_add(0x9E37_79B9)));
         let index = owen_scramble_rev(self.sobol_index_rev, run_seed);
-        let scramble = hash(run_seed ^ LANE[(d & 3) as usize]);
-        owen_scramble_rev(sobol_rev(index, d & 3), scramble).reverse_bits()
+        let scramble = hash_int4(Int4::from([run_seed; 4]) ^ Int4::from(LANE));
+        owen_scramble_int4_rev(sobol_int4_rev(index, 0), scramble)
+            .reverse_bits()
+            .into()
     }
 
     /// How many numbers have been drawn.
@@ -109,9 +120,15 @@ impl SampleRng {
     fn next_u64(&mut self) -> u64 {
         let mut x = mix64(self.key ^ self.dim.wrapping_mul(0xD1B5_4A32_D192_ED03));
         if self.dim < u64::from(self.sobol_dims) {
+            let k = (self.dim >> 2) as u32;
+            if k != self.run_id {
+                self.run = self.sobol_run(k);
+                self.run_id = k;
+            }
             // The point's coordinate in the high bits; the independent low bits place the
             // number uniformly inside the point's 2^-32 interval.
-            x = (u64::from(self.sobol(self.dim as u32)) << 32) | (x & 0xFFFF_FFFF);
+            let v = self.run[(self.dim & 3) as usize];
+            x = (u64::from(v) << 32) | (x & 0xFFFF_FFFF);
         }
         self.dim += 1;
         x
@@ -241,7 +258,7 @@ mod tests {
     fn sobol_stratifies_every_dimension_it_covers() {
         // Each of the first SOBOL_DIMENSIONS numbers, over 2^9 consecutive samples: one per
         // interval of 1/512.
-        let dims: Vec<u64> = vec![2, 3, 7, 31, 64, 130, u64::from(SOBOL_DIMENSIONS) - 1];
+        let dims: Vec<u64> = vec![2, 3, 4, 7, 9, 14, u64::from(SOBOL_DIMENSIONS) - 1];
         let n = 512;
         let pts = sobol_points(11, 512..512 + n, &dims);
         for (k, d) in dims.iter().enumerate() {
@@ -279,7 +296,7 @@ mod tests {
         // uniform (mean 1/2, variance 1/12) and uncorrelated between neighbours; one
         // scramble for all would give the same number everywhere.
         let n = 20_000u64;
-        for (s, d) in [(0u64, 0u64), (1, 1), (6, 2), (100, 77)] {
+        for (s, d) in [(0u64, 0u64), (1, 1), (6, 2), (100, 13)] {
             let xs: Vec<f64> = (0..=n)
                 .map(|p| {
                     let mut r = SampleRng::for_sample(Sampler::Sobol, 9, p, s);
@@ -362,13 +379,17 @@ mod tests {
         // 5.1 (the padding's reason).
         let exact = 1.317_902_151_454_403_8;
         let iid = (0.105_069_7_f64 / 256.0).sqrt(); // sigma^2 of exp(x y): E[f^2] - I^2
-        let dims = SOBOL_DIMENSIONS as usize;
+        // The construction over 256 numbers, though the stream uses the first
+        // SOBOL_DIMENSIONS of them.
+        let dims = 256usize;
         let (n, pixels) = (256usize, 32u64);
         let draws: Vec<Vec<f64>> = (0..pixels)
             .flat_map(|p| {
                 (0..n as u64).map(move |s| {
-                    let mut r = SampleRng::for_sample(Sampler::Sobol, 1, p, s);
-                    (0..dims).map(|_| r.f64()).collect()
+                    let r = SampleRng::for_sample(Sampler::Sobol, 1, p, s);
+                    (0..dims as u32)
+                        .map(|d| f64::from(r.sobol_run(d / 4)[(d % 4) as usize]) / 2f64.powi(32))
+                        .collect()
                 })
             })
             .collect();
