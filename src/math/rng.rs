@@ -99,16 +99,16 @@ impl SampleRng {
     /// 256 samples (a test below).
     #[inline]
     fn sobol_run(&self, k: u32) -> [u32; 4] {
-        use sobol_burley::parts::{
-            Int4, hash, hash_int4, owen_scramble_int4_rev, owen_scramble_rev, sobol_int4_rev,
-        };
+        use sobol_burley::parts::{hash, owen_scramble_rev, sobol_int4_rev};
         const LANE: [u32; 4] = [0x912F_69BA, 0x174F_18AB, 0x691E_72CA, 0xB40C_C1B8];
         let run_seed = hash(self.sobol_seed ^ hash(k.wrapping_add(0x9E37_79B9)));
         let index = owen_scramble_rev(self.sobol_index_rev, run_seed);
-        let scramble = hash_int4(Int4::from([run_seed; 4]) ^ Int4::from(LANE));
-        owen_scramble_int4_rev(sobol_int4_rev(index, 0), scramble)
-            .reverse_bits()
-            .into()
+        let sobol: [u32; 4] = sobol_int4_rev(index, 0).into();
+        // The scrambles lane by lane: the baseline x86-64 target has no 32-bit lane
+        // multiply, and emulating it cost more than four scalar ones.
+        std::array::from_fn(|j| {
+            owen_scramble_rev(sobol[j], hash(run_seed ^ LANE[j])).reverse_bits()
+        })
     }
 
     /// How many numbers have been drawn.
