@@ -6,7 +6,9 @@
 //! fresh render of that many samples). Each level records wall time, samples, rays, and the
 //! error against a reference: RMSE, relMSE, and the RMSE corrected for the reference's own
 //! noise (the reference's mean Variance is subtracted from the MSE, which is unbiased for
-//! independent seeds). Configurations are measured round-robin by level so that a machine's
+//! independent seeds and independent samples: a rendered reference uses `sampler =
+//! "independent"`; a `--reference` file made with Sobol' points overstates its variance, so
+//! the corrected RMSE comes out low). Configurations are measured round-robin by level so that a machine's
 //! load changes touch all of them alike.
 //!
 //! | key (`--config NAME:KEY=VALUE,...`) | values |

@@ -9,8 +9,8 @@
 //!   scrambled per pixel: in runs of four, each run the first four Sobol' dimensions under
 //!   its own shuffle of the sample indices. The numbers after them are independent. Any
 //!   2^k consecutive indices from a multiple of 2^k then stratify each number into 2^k
-//!   intervals, and each pair of numbers within a run (the pixel jitter is the first)
-//!   forms a (0, k, 2)-net; numbers of different runs are independent of each other. Each point is still uniform on its own, so
+//!   intervals, the first two numbers of each run (the first run's are the pixel jitter)
+//!   form a (0, k, 2)-net, and numbers of different runs are independent of each other. Each point is still uniform on its own, so
 //!   every estimator stays unbiased; its error falls faster than 1 / sqrt(spp) wherever
 //!   the integrand is not all noise (the pixel's edges, the first bounce's light).
 //!   Samples from index [`SOBOL_SAMPLES`] on are independent.

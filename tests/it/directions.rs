@@ -79,28 +79,14 @@ fn mixture_and_split_render_the_v01_image() {
                 &render_with(&desc, size, spp_new, 12, direction, split, lit),
                 nb,
             );
-            for (k, (a, b)) in old.iter().zip(&new).enumerate() {
-                let var = a.1 + b.1;
-                let z = if var > 0.0 {
-                    (b.0 - a.0) / var.sqrt()
-                } else {
-                    assert_eq!(a.0, b.0);
-                    0.0
-                };
-                let what = if k == nb * nb {
-                    "image".to_string()
-                } else {
-                    format!("block {k}")
-                };
-                // 17 values per configuration, 16 configurations: 4.5 sigma is a
-                // one-in-30000 event for each.
-                if z.abs() > 4.5 {
-                    failures.push(format!(
-                        "{name} {direction}/{split}/{lit} {what}: {} against v0.1's {} (z {z:.2})",
-                        b.0, a.0
-                    ));
-                }
-            }
+            // 17 values per configuration, 16 configurations: 4.5 sigma is a
+            // one-in-30000 event for each.
+            failures.extend(common::block_departures(
+                &format!("{name} {direction}/{split}/{lit} against v0.1's estimator,"),
+                &old,
+                &new,
+                4.5,
+            ));
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

@@ -244,16 +244,13 @@ fn footprints_on_render_the_image_of_footprints_off() {
         };
         let off = render("off", 512, 21);
         let on = render("on", 512, 22);
-        for (k, (a, b)) in off.iter().zip(&on).enumerate() {
-            let z = (b.0 - a.0) / (a.1 + b.1).sqrt();
-            // 17 values per scene, 3 scenes: 4.5 sigma is a one-in-3000 event for all.
-            if z.is_nan() || z.abs() > 4.5 {
-                failures.push(format!(
-                    "{label} block {k}: on {} off {} (z {z:.2})",
-                    b.0, a.0
-                ));
-            }
-        }
+        // 17 values per scene, 3 scenes: 4.5 sigma is a one-in-3000 event for all.
+        failures.extend(common::block_departures(
+            &format!("{label}, on against off,"),
+            &off,
+            &on,
+            4.5,
+        ));
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -103,16 +103,13 @@ fn guided_renders_equal_unguided_ones() {
         );
         let on = common::blocks(&common::run(&guided, None), nb);
         let off = common::blocks(&common::run(&with_guiding(text, "off", spp, 32), None), nb);
-        for (k, (a, b)) in off.iter().zip(&on).enumerate() {
-            let z = (b.0 - a.0) / (a.1 + b.1).sqrt();
-            // 17 values per scene, 3 scenes: 4.5 sigma is a one-in-3000 event for all.
-            if z.is_nan() || z.abs() > 4.5 {
-                failures.push(format!(
-                    "{label} block {k}: guided {} unguided {} (z {z:.2})",
-                    b.0, a.0
-                ));
-            }
-        }
+        // 17 values per scene, 3 scenes: 4.5 sigma is a one-in-3000 event for all.
+        failures.extend(common::block_departures(
+            &format!("{label}, guided against unguided,"),
+            &off,
+            &on,
+            4.5,
+        ));
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

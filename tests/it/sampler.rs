@@ -26,8 +26,8 @@ fn sobol_points_and_independent_numbers_give_the_same_images() {
     // Fog lit by lights inside it (a spot; a spot, a line and a point light), a surfaces
     // scene under both kinds of light and the environment, and the showcase: per block of
     // a 4 x 4 grid and over the whole image, the two means agree within their variances.
-    // With Sobol' points the film's variance overstates the error (math::rng), which only
-    // makes this test stricter on the independent side's bias.
+    // With Sobol' points the film's variance overstates the error (math::rng), which
+    // widens the allowance a little; a sampler biased by a quarter still fails at once.
     let cases = [
         ("spot", 256),
         ("bench/three_lights_fog", 128),
@@ -42,23 +42,13 @@ fn sobol_points_and_independent_numbers_give_the_same_images() {
             &common::run(&scene_file(name, "independent", spp, 42), None),
             nb,
         );
-        for (k, (a, b)) in indep.iter().zip(&sobol).enumerate() {
-            // A block that sees only the uniform environment is exact on both sides.
-            if a.1 + b.1 == 0.0 {
-                if a.0 != b.0 {
-                    failures.push(format!("{name} block {k}: exact {} against {}", b.0, a.0));
-                }
-                continue;
-            }
-            let z = (b.0 - a.0) / (a.1 + b.1).sqrt();
-            // 17 values per scene, 4 scenes: 4.5 sigma is a one-in-2000 event for all.
-            if z.is_nan() || z.abs() > 4.5 {
-                failures.push(format!(
-                    "{name} block {k}: sobol {} independent {} (z {z:.2})",
-                    b.0, a.0
-                ));
-            }
-        }
+        // 17 values per scene, 4 scenes: 4.5 sigma is a one-in-2000 event for all.
+        failures.extend(common::block_departures(
+            &format!("{name}, sobol against independent,"),
+            &indep,
+            &sobol,
+            4.5,
+        ));
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -208,6 +208,45 @@ pub fn z_rays(
     (max_z, if n > 0 { sum_z / n as f64 } else { 0.0 }, n)
 }
 
+/// Where two renders' [`blocks`] disagree: a line per block (the last entry is the whole
+/// image) whose means `b` against `a` differ by more than `limit` standard deviations of
+/// the difference, or differ at all where neither has variance (a block that sees only a
+/// uniform environment is exact). `label` begins each line.
+pub fn block_departures(
+    label: &str,
+    a: &[(f64, f64)],
+    b: &[(f64, f64)],
+    limit: f64,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    let n = a.len().min(b.len());
+    for (k, (a, b)) in a.iter().zip(b).enumerate() {
+        let what = if k + 1 == n {
+            "image".to_string()
+        } else {
+            format!("block {k}")
+        };
+        let var = a.1 + b.1;
+        if var == 0.0 {
+            if a.0 != b.0 {
+                out.push(format!(
+                    "{label} {what}: {} against {} (both exact)",
+                    b.0, a.0
+                ));
+            }
+            continue;
+        }
+        let z = (b.0 - a.0) / var.sqrt();
+        if z.is_nan() || z.abs() > limit {
+            out.push(format!(
+                "{label} {what}: {} against {} (z {z:.2})",
+                b.0, a.0
+            ));
+        }
+    }
+    out
+}
+
 /// Per block of an nb x nb grid (and last, for the whole image): the mean of channel 0 and
 /// the variance of that mean, from the film's per-pixel variance of the mean.
 pub fn blocks(r: &RenderResult, nb: usize) -> Vec<(f64, f64)> {
