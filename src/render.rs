@@ -446,7 +446,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?}",
         r.width,
         r.height,
         r.spp,
@@ -461,6 +461,8 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.lit_surface_sampling,
         r.guiding,
         r.medium_split,
-        r.emitter_equiangular
+        r.emitter_equiangular,
+        // Resolved, so that "auto" and "sobol" shards (the same numbers) merge.
+        r.sampler()
     ) + &raster
 }

@@ -157,6 +157,8 @@ fn merge_refuses_what_is_not_one_render_and_says_why() {
     shard("b", &["--samples", "4..8"]);
     shard("overlap", &["--samples", "3..6"]);
     shard("seed", &["--samples", "4..8", "--seed", "9"]);
+    shard("indep", &["--samples", "4..8", "--sampler", "independent"]);
+    shard("sobol", &["--samples", "4..8", "--sampler", "sobol"]);
     render(
         d,
         "size",
@@ -215,11 +217,15 @@ fn merge_refuses_what_is_not_one_render_and_says_why() {
         ],
     );
     ok(d, &["merge", "a.exr", "b.exr", "-o", "fine", "-q"]);
+    // "auto" is Sobol' points: the same numbers, so the same render.
+    ok(d, &["merge", "a.exr", "sobol.exr", "-o", "fine_sobol", "-q"]);
 
     let e = refused(d, "a.exr", "overlap.exr");
     assert!(e.contains("overlap in samples 3..4"), "{e}");
     let e = refused(d, "a.exr", "seed.exr");
     assert!(e.contains("settings") && e.contains("seed 0 vs 9"), "{e}");
+    let e = refused(d, "a.exr", "indep.exr");
+    assert!(e.contains("sampler Sobol vs Independent"), "{e}");
     let e = refused(d, "a.exr", "size.exr");
     assert!(e.contains("size (8x6 vs 9x6)"), "{e}");
     let e = refused(d, "a.exr", "scene.exr");
