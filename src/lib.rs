@@ -20,6 +20,7 @@ pub mod film;
 pub mod geometry;
 pub mod image;
 pub mod integrator;
+pub mod jitter;
 pub mod light;
 pub mod material;
 pub mod math;

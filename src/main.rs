@@ -69,7 +69,7 @@ struct BenchArgs {
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, medium_split,
-    /// emitter_equiangular, sampler, march_step); repeat for more. Default: a set per scene.
+    /// emitter_equiangular, sampler, jitter, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.
@@ -193,6 +193,10 @@ struct RenderArgs {
     /// sobol), independent, sobol.
     #[arg(long, value_name = "NAME")]
     sampler: Option<String>,
+    /// How the pixel jitter is drawn (overrides [render] jitter): auto (= lights: mixed
+    /// with a density about the images of point and spot lights in fog), lights, uniform.
+    #[arg(long, value_name = "NAME")]
+    jitter: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -264,7 +268,7 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 /// The estimator flags, which override the [render] keys of the same names.
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
-        DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES,
+        DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
         LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
         MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick,
     };
@@ -304,6 +308,9 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     }
     if let Some(x) = &a.sampler {
         desc.render.sampler = pick("--sampler", x, SAMPLER_CHOICES).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(x) = &a.jitter {
+        desc.render.jitter = pick("--jitter", x, JITTER_CHOICES).map_err(anyhow::Error::msg)?;
     }
     if let Some(step) = a.march_step {
         if !(step > 0.0 && step.is_finite()) {

@@ -6,13 +6,15 @@ use std::fmt;
 
 use crate::integrator::footprint::Footprint;
 use crate::integrator::guide::Guide;
+use crate::jitter::Poles;
 use crate::light::LineSampling;
 use crate::math::rng::{SOBOL_DIMENSIONS, SOBOL_SAMPLES, Sampler};
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, EmitterEquiangularChoice, GuidingChoice, LineSamplingChoice,
-    LitSurfaceSamplingChoice, MediumSamplingChoice, MediumSplitChoice, TransmittanceChoice,
+    DirectionSamplingChoice, EmitterEquiangularChoice, GuidingChoice, JitterChoice,
+    LineSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
+    TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -102,6 +104,9 @@ pub struct Plan {
     /// How each sample's numbers are drawn (`sampler`; read by render::camera_sample from
     /// the scene, recorded here for `render -v`).
     pub sampler: Sampler,
+    /// The images of lights in fog that the pixel jitter is drawn about (`jitter`;
+    /// crate::jitter); empty: the uniform jitter everywhere.
+    pub poles: Poles,
     /// Human-readable lines: what was chosen and what is skipped.
     pub notes: Vec<String>,
 }
@@ -233,7 +238,9 @@ impl Plan {
         let emitter_equiangular =
             emitter_equiangular_plan(scene, emitters, medium.as_ref(), &mut notes);
         let guide_training = guide_training(scene, &lights, medium.as_ref(), &mut notes);
+        let poles = jitter_plan(scene, &lights, medium.as_ref());
         Plan {
+            poles,
             guide_training,
             max_depth: r.max_depth,
             direction,
@@ -249,6 +256,16 @@ impl Plan {
             notes,
         }
     }
+}
+
+/// The pixel jitter: with `jitter = "auto"` or `"lights"`, drawn about the images of the
+/// point and spot lights that sit where the medium scatters (crate::jitter); uniform
+/// without a scattering medium, without such a light in view, or with `"uniform"`.
+fn jitter_plan(scene: &Scene, lights: &[usize], medium: Option<&MediumPlan>) -> Poles {
+    if scene.render.jitter == JitterChoice::Uniform || !medium.is_some_and(|m| m.scatters) {
+        return Poles::default();
+    }
+    Poles::of(scene, lights)
 }
 
 /// The least optical depth, at an emitting triangle's own density over its distance from
@@ -606,6 +623,23 @@ impl fmt::Display for Plan {
                 "  samples: the first {SOBOL_DIMENSIONS} numbers of each of the first {SOBOL_SAMPLES} samples of a pixel from its Owen-scrambled Sobol' points (padded: runs of four, each shuffled apart), the rest independent"
             )?,
             Sampler::Independent => writeln!(f, "  samples: every number independent")?,
+        }
+        if self.poles.is_empty() {
+            writeln!(f, "  pixel jitter: uniform")?;
+        } else {
+            let at: Vec<String> = self
+                .poles
+                .points()
+                .iter()
+                .map(|q| format!("({:.1}, {:.1})", q.x, q.y))
+                .collect();
+            writeln!(
+                f,
+                "  pixel jitter: uniform, mixed with a density 1 / distance about the image(s) of {} point or spot light(s) in fog, at film position(s) {} (in the pixels within {} of each)",
+                at.len(),
+                at.join(", "),
+                crate::jitter::NEAR
+            )?;
         }
         for n in &self.notes {
             writeln!(f, "  skip: {n}")?;

@@ -21,10 +21,11 @@ use crate::integrator::SurfacePoint;
 use crate::integrator::guide::{Guide, Record};
 use crate::integrator::path::{self, Counters};
 use crate::integrator::raster::{self, RasterSettings};
+use crate::jitter::Jitter;
 use crate::math::rng::SampleRng;
 use crate::plan::{DirectionPlan, Plan};
 use crate::scene::Scene;
-use crate::scene::desc::IntegratorKind;
+use crate::scene::desc::{IntegratorKind, JitterChoice};
 
 /// How to run a render.
 #[derive(Clone, Debug)]
@@ -216,25 +217,44 @@ fn train_guide(scene: &Scene, plan: &Plan, spp: u32) -> Option<Guide> {
     Guide::build(&rows.concat())
 }
 
-/// The start of one sample of one pixel: its random stream (`[render] sampler`) and the
+/// The start of one sample of one pixel: its random stream (`[render] sampler`), the
 /// camera ray through a point jittered by the stream's first two numbers (the pixel centre
-/// when the scene asks for one sample per pixel). Both integrators, and the replay, start
-/// every sample here.
+/// when the scene asks for one sample per pixel), and the jitter's weight (crate::jitter:
+/// 1 for the uniform jitter; 0 for a draw outside the pixel, a sample of value 0). Both
+/// integrators, and the replay, start every sample here.
 #[inline]
-pub fn camera_sample(scene: &Scene, x: usize, y: usize, sample: u64) -> (Ray, SampleRng) {
+pub fn camera_sample(
+    scene: &Scene,
+    settings: &Settings,
+    x: usize,
+    y: usize,
+    sample: u64,
+) -> (Ray, SampleRng, f64) {
     let (w, h) = (scene.render.width, scene.render.height);
     let pixel = (y * w as usize + x) as u64;
     let mut rng = SampleRng::for_sample(scene.render.sampler(), scene.render.seed, pixel, sample);
-    let (u, v) = if scene.render.spp == 1 {
-        (0.5, 0.5)
+    let j = if scene.render.spp == 1 {
+        Jitter {
+            x: x as f64 + 0.5,
+            y: y as f64 + 0.5,
+            weight: 1.0,
+        }
     } else {
-        (rng.f64(), rng.f64())
+        let (u, v) = (rng.f64(), rng.f64());
+        match settings {
+            Settings::Path(plan) => plan.poles.sample(x, y, u, v),
+            Settings::Raster(_) => Jitter {
+                x: x as f64 + u,
+                y: y as f64 + v,
+                weight: 1.0,
+            },
+        }
     };
-    (scene.camera.ray(x as f64 + u, y as f64 + v, w, h), rng)
+    (scene.camera.ray(j.x, j.y, w, h), rng, j.weight)
 }
 
 /// One sample of one pixel: the radiance along [`camera_sample`]'s ray by the scene's
-/// integrator.
+/// integrator, times the jitter's weight.
 #[inline]
 pub fn sample_pixel(
     scene: &Scene,
@@ -244,14 +264,18 @@ pub fn sample_pixel(
     sample: u64,
     c: &mut Counters,
 ) -> [f64; 3] {
-    let (ray, mut rng) = camera_sample(scene, x, y, sample);
-    match settings {
+    let (ray, mut rng, weight) = camera_sample(scene, settings, x, y, sample);
+    if weight == 0.0 {
+        return [0.0; 3];
+    }
+    let l = match settings {
         Settings::Path(s) => {
             let l = path::radiance(scene, s, ray, &mut rng, c);
             [f64::from(l.x), f64::from(l.y), f64::from(l.z)]
         }
         Settings::Raster(s) => raster::radiance(scene, s, ray, c).to_array(),
-    }
+    };
+    l.map(|v| v * weight)
 }
 
 fn aovs(scene: &Scene) -> Aovs {
@@ -446,7 +470,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?} jitter={}",
         r.width,
         r.height,
         r.spp,
@@ -463,6 +487,12 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.medium_split,
         r.emitter_equiangular,
         // Resolved, so that "auto" and "sobol" shards (the same numbers) merge.
-        r.sampler()
+        r.sampler(),
+        // Resolved: "auto" and "lights" draw the same jitter.
+        if r.jitter == JitterChoice::Uniform {
+            "uniform"
+        } else {
+            "lights"
+        }
     ) + &raster
 }

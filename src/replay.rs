@@ -10,7 +10,7 @@
 //! | what | where from |
 //! |---|---|
 //! | the random stream | `SampleRng::for_sample(sampler, seed, y * width + x, N)` |
-//! | the camera ray | jittered by the stream's first two numbers (the pixel centre when spp = 1): `render::camera_sample` |
+//! | the camera ray | jittered by the stream's first two numbers (the pixel centre when spp = 1; near the image of a light in fog drawn about it, and the value weighted: crate::jitter): `render::camera_sample` |
 //! | the value | `render::sample_pixel` (the render's own function) |
 //! | the trace | `integrator::path::radiance_traced` on the same ray and stream |
 
@@ -32,6 +32,8 @@ pub struct Replay {
     pub sample: u64,
     /// The camera ray of the sample.
     pub ray: Ray,
+    /// The pixel jitter's weight (1 for the uniform jitter; crate::jitter).
+    pub jitter_weight: f64,
     /// The radiance, exactly as the render computed it (it may be NaN or infinite).
     pub radiance: [f64; 3],
     /// The path's steps (path integrator only; empty for the raster model).
@@ -61,12 +63,14 @@ pub fn replay(scene: &Scene, x: usize, y: usize, sample: u64) -> Result<Replay, 
     let radiance = sample_pixel(scene, &settings, x, y, sample, &mut c);
 
     // The same stream and ray as sample_pixel.
-    let (ray, mut rng) = camera_sample(scene, x, y, sample);
+    let (ray, mut rng, weight) = camera_sample(scene, &settings, x, y, sample);
     let mut trace = Vec::new();
     let trace_matches = match &settings {
+        Settings::Path(_) if weight == 0.0 => radiance == [0.0; 3],
         Settings::Path(plan) => {
             let l = path::radiance_traced(scene, plan, ray, &mut rng, &mut c, &mut trace);
             let traced = [f64::from(l.x), f64::from(l.y), f64::from(l.z)];
+            let traced = traced.map(|v| v * weight);
             traced.map(f64::to_bits) == radiance.map(f64::to_bits)
         }
         Settings::Raster(_) => true,
@@ -76,6 +80,7 @@ pub fn replay(scene: &Scene, x: usize, y: usize, sample: u64) -> Result<Replay, 
         y,
         sample,
         ray,
+        jitter_weight: weight,
         radiance,
         trace,
         trace_matches,
@@ -90,6 +95,18 @@ pub fn describe(r: &Replay) -> String {
         "pixel {},{} sample {}: radiance {a:?} {b:?} {c:?}\n",
         r.x, r.y, r.sample
     );
+    if r.jitter_weight != 1.0 {
+        let _ = writeln!(
+            s,
+            "  the jitter was drawn about the image of a light in fog: the path's value times {:?}{}",
+            r.jitter_weight,
+            if r.jitter_weight == 0.0 {
+                " (the draw left the pixel: no path traced)"
+            } else {
+                ""
+            }
+        );
+    }
     if !r.is_finite() {
         s.push_str(
             "  not finite: a render counts this sample in nonfinite_samples and leaves it out of the pixel\n",

@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use crate::SceneDesc;
 use crate::scene::desc::{
-    DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES,
+    DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
     LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
     MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
 };
@@ -87,6 +87,7 @@ impl BenchConfig {
                     r.emitter_equiangular = pick(k, v, EMITTER_EQUIANGULAR_CHOICES)?
                 }
                 "sampler" => r.sampler = pick(k, v, SAMPLER_CHOICES)?,
+                "jitter" => r.jitter = pick(k, v, JITTER_CHOICES)?,
                 "march_step" => {
                     let step: f64 = v
                         .parse()
@@ -97,7 +98,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, sampler or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, sampler, jitter or march_step"
                 ),
             }
         }

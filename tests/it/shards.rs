@@ -218,7 +218,10 @@ fn merge_refuses_what_is_not_one_render_and_says_why() {
     );
     ok(d, &["merge", "a.exr", "b.exr", "-o", "fine", "-q"]);
     // "auto" is Sobol' points: the same numbers, so the same render.
-    ok(d, &["merge", "a.exr", "sobol.exr", "-o", "fine_sobol", "-q"]);
+    ok(
+        d,
+        &["merge", "a.exr", "sobol.exr", "-o", "fine_sobol", "-q"],
+    );
 
     let e = refused(d, "a.exr", "overlap.exr");
     assert!(e.contains("overlap in samples 3..4"), "{e}");

@@ -43,8 +43,8 @@ pub use objects::{ObjectDesc, ShapeDesc};
 pub use raster::{FogChoice, GammaDesc, HeightFogChoice, RasterDesc, RasterLineLight};
 pub use render::{
     DIRECTION_SAMPLING_CHOICES, DirectionSamplingChoice, EMITTER_EQUIANGULAR_CHOICES,
-    EmitterEquiangularChoice, GUIDING_CHOICES, GuidingChoice, IntegratorKind,
-    LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LineSamplingChoice,
+    EmitterEquiangularChoice, GUIDING_CHOICES, GuidingChoice, IntegratorKind, JITTER_CHOICES,
+    JitterChoice, LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LineSamplingChoice,
     LitSurfaceSamplingChoice, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, MediumSamplingChoice,
     MediumSplitChoice, RenderDesc, SAMPLER_CHOICES, SamplerChoice, TRANSMITTANCE_CHOICES,
     TransmittanceChoice, pick,

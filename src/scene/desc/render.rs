@@ -77,6 +77,17 @@ pub enum SamplerChoice {
     Sobol,
 }
 
+/// How the pixel jitter is drawn (crate::jitter): "auto" mixes in a density about the
+/// images of point and spot lights in fog.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JitterChoice {
+    Auto,
+    /// Uniform over the pixel everywhere.
+    Uniform,
+    /// The mixture about the lights' images (the same as auto).
+    Lights,
+}
+
 /// How a ray segment through a scattering medium chooses between its collision and what
 /// lies beyond it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -161,6 +172,13 @@ pub const SAMPLER_CHOICES: &[(&str, SamplerChoice)] = &[
     ("sobol", SamplerChoice::Sobol),
 ];
 
+/// The words of `jitter` and what they mean.
+pub const JITTER_CHOICES: &[(&str, JitterChoice)] = &[
+    ("auto", JitterChoice::Auto),
+    ("lights", JitterChoice::Lights),
+    ("uniform", JitterChoice::Uniform),
+];
+
 /// The words of `emitter_equiangular` and what they mean.
 pub const EMITTER_EQUIANGULAR_CHOICES: &[(&str, EmitterEquiangularChoice)] = &[
     ("auto", EmitterEquiangularChoice::Auto),
@@ -201,6 +219,7 @@ pub struct RenderDesc {
     pub medium_split: MediumSplitChoice,
     pub emitter_equiangular: EmitterEquiangularChoice,
     pub sampler: SamplerChoice,
+    pub jitter: JitterChoice,
 }
 
 impl RenderDesc {
@@ -233,6 +252,7 @@ impl Default for RenderDesc {
             medium_split: MediumSplitChoice::Auto,
             emitter_equiangular: EmitterEquiangularChoice::Auto,
             sampler: SamplerChoice::Auto,
+            jitter: JitterChoice::Auto,
         }
     }
 }
@@ -254,6 +274,7 @@ const RENDER_KEYS: &[&str] = &[
     "medium_split",
     "emitter_equiangular",
     "sampler",
+    "jitter",
 ];
 
 pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
@@ -298,6 +319,7 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             EMITTER_EQUIANGULAR_CHOICES,
         )?,
         sampler: t.choice("sampler", d.sampler, SAMPLER_CHOICES)?,
+        jitter: t.choice("jitter", d.jitter, JITTER_CHOICES)?,
     };
     t.finish(RENDER_KEYS)?;
     Ok(r)
