@@ -15,6 +15,7 @@ mod footprints;
 mod gltf;
 mod guiding;
 mod interrupt;
+mod jitter;
 mod media;
 mod pbr;
 mod properties;
