@@ -4,7 +4,8 @@
 //! Why: a camera ray that passes a point or spot light at distance h through scattering
 //! fog gathers in-scattered light proportional to 1/h (the equiangular sample along the
 //! ray takes the 1/r^2 of the light along it, not the 1/h across rays). Over the pixel
-//! that holds the light's image h is proportional to the distance rho from that image, so
+//! that holds the light's image h is, to first order, proportional to the distance rho
+//! from that image (up to the camera's anisotropy there, a bounded factor), so
 //! the pixel's integrand is C / rho: its mean is finite, its variance (the integral of
 //! 1/rho^2 over the pixel) diverges. With a uniform jitter that one pixel held 42% of the
 //! variance of scenes/bench/three_lights_fog.toml at max_depth 1 (docs/PERFORMANCE.md).
