@@ -69,7 +69,7 @@ struct BenchArgs {
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, medium_split,
-    /// emitter_equiangular, sampler, jitter, march_step); repeat for more. Default: a set per scene.
+    /// emitter_equiangular, sampler, jitter, lit_sphere_sampling, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.
@@ -197,6 +197,10 @@ struct RenderArgs {
     /// with a density about the images of point and spot lights in fog), lights, uniform.
     #[arg(long, value_name = "NAME")]
     jitter: Option<String>,
+    /// Whether the direction mixture also aims at the spheres a point or spot light lights
+    /// directly (overrides [render] lit_sphere_sampling): auto (= on), on, off.
+    #[arg(long, value_name = "NAME")]
+    lit_sphere_sampling: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -269,8 +273,9 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
         DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
-        LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-        MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick,
+        LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
+        MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
+        pick,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -311,6 +316,11 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     }
     if let Some(x) = &a.jitter {
         desc.render.jitter = pick("--jitter", x, JITTER_CHOICES).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(x) = &a.lit_sphere_sampling {
+        desc.render.lit_sphere_sampling =
+            pick("--lit-sphere-sampling", x, LIT_SPHERE_SAMPLING_CHOICES)
+                .map_err(anyhow::Error::msg)?;
     }
     if let Some(step) = a.march_step {
         if !(step > 0.0 && step.is_finite()) {

@@ -4,6 +4,7 @@
 
 use std::fmt;
 
+use crate::integrator::direction::LitSphere;
 use crate::integrator::footprint::Footprint;
 use crate::integrator::guide::Guide;
 use crate::jitter::Poles;
@@ -13,8 +14,8 @@ use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
     DirectionSamplingChoice, EmitterEquiangularChoice, GuidingChoice, JitterChoice,
-    LineSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
-    TransmittanceChoice,
+    LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice,
+    MediumSplitChoice, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -72,6 +73,9 @@ pub struct DirectionPlan {
     pub lights: Vec<usize>,
     /// The lights whose directly lit surfaces are aimed at, with their shares.
     pub footprints: Vec<Footprint>,
+    /// The spheres that point and spot lights light directly, aimed at by cones
+    /// (`lit_sphere_sampling`; integrator::direction::Cones).
+    pub spheres: Vec<LitSphere>,
     /// The learnt directions (`guiding`): set by the training before the render
     /// (render::Settings::prepare), None until then.
     pub guide: Option<std::sync::Arc<Guide>>,
@@ -426,7 +430,8 @@ fn direction_plan(
 ) -> Option<DirectionPlan> {
     let aimed = aimed_lights(scene, lights, medium, notes).unwrap_or_default();
     let mut footprints = footprint_lights(scene, lights, &aimed, notes);
-    if aimed.is_empty() && footprints.is_empty() {
+    let spheres = lit_spheres(scene, lights, &footprints, notes);
+    if aimed.is_empty() && footprints.is_empty() && spheres.is_empty() {
         return None;
     }
     Footprint::shares(&mut footprints, &scene.lights);
@@ -434,9 +439,126 @@ fn direction_plan(
         bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
         lights: aimed,
         footprints,
+        spheres,
         guide: None,
     })
 }
+
+/// The lit spheres of the mixture (`lit_sphere_sampling`): the spheres of the scene that do
+/// not emit, reflect (albedo above 0) and lie where a point or spot light reaches (inside a
+/// spot's cone, within `range`, the light outside them), each with its brightness (mean
+/// albedo times the lights' unoccluded irradiance at its centre, for the shares). None with
+/// "off", `direction_sampling = "bsdf"`, or max_depth 1 (nothing gathers after the
+/// continuation). "auto" leaves out the lights whose lit surfaces the footprints already
+/// aim at (measured, docs/PERFORMANCE.md: with them the cones cost 10% to 20% on spot.toml
+/// and three_lights_fog; without them they paid 1.36x on the showcase and bench/surfaces),
+/// and spheres not [`LIT_SPHERE_MIN_CONTRAST`] times as bright as the environment.
+fn lit_spheres(
+    scene: &Scene,
+    lights: &[usize],
+    footprints: &[Footprint],
+    notes: &mut Vec<String>,
+) -> Vec<LitSphere> {
+    use crate::light::Light;
+    let choice = scene.render.lit_sphere_sampling;
+    if choice == LitSphereSamplingChoice::Off
+        || scene.render.direction_sampling == DirectionSamplingChoice::Bsdf
+        || scene.spheres.is_empty()
+    {
+        return Vec::new();
+    }
+    if scene.render.max_depth < 2 {
+        if choice == LitSphereSamplingChoice::On {
+            notes.push(
+                "lit_sphere_sampling = \"on\" with max_depth 1: nothing gathers after a continuation".into(),
+            );
+        }
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    let mut dim = 0;
+    for s in &scene.spheres {
+        let material = &scene.materials[s.material as usize];
+        let albedo = material.at(glam::Vec2::splat(0.5)).albedo();
+        let albedo = f64::from(albedo.x + albedo.y + albedo.z) / 3.0;
+        if material.emits() || !(albedo > 0.0) {
+            continue;
+        }
+        let m = s.world_from_object.matrix3;
+        let cols = [m.x_axis, m.y_axis, m.z_axis];
+        let orthogonal = (0..3).all(|i| {
+            (i + 1..3)
+                .all(|j| cols[i].dot(cols[j]).abs() <= 1e-6 * cols[i].length() * cols[j].length())
+        });
+        // The bounding radius: the largest column for a scale and rotation, else the
+        // Frobenius norm (at least the largest singular value).
+        let radius = f64::from(if orthogonal {
+            cols.iter().map(|c| c.length()).fold(0.0, f32::max)
+        } else {
+            cols.iter().map(|c| c.length_squared()).sum::<f32>().sqrt()
+        });
+        let centre = glam::Vec3::from(s.world_from_object.translation).as_dvec3();
+        if !(radius > 0.0 && radius.is_finite() && centre.is_finite()) {
+            continue;
+        }
+        let mut irradiance = 0.0;
+        let aimed_already = |i: usize| {
+            choice == LitSphereSamplingChoice::Auto && footprints.iter().any(|f| f.light == i)
+        };
+        for &i in lights.iter().filter(|&&i| !aimed_already(i)) {
+            let (position, intensity, range) = match &scene.lights[i] {
+                Light::Point(l) => (l.position, l.intensity, l.range),
+                Light::Spot(l) => (l.position, l.intensity, l.range),
+                Light::Line(_) | Light::Directional(_) => continue,
+            };
+            let v = centre - position.as_dvec3();
+            let d = v.length();
+            if !(d > radius) || range.is_some_and(|r| d - radius >= f64::from(r)) {
+                continue;
+            }
+            if let Light::Spot(l) = &scene.lights[i] {
+                // The cone meets the sphere: the angle to the centre, less the sphere's
+                // half-angle, within the outer cone.
+                let to_centre = (v / d).dot(l.direction.as_dvec3()).clamp(-1.0, 1.0).acos();
+                let half = (radius / d).min(1.0).asin();
+                if to_centre - half > f64::from(l.cos_outer).clamp(-1.0, 1.0).acos() {
+                    continue;
+                }
+            }
+            let mean = f64::from(intensity.x + intensity.y + intensity.z) / 3.0;
+            irradiance += mean / (d * d);
+        }
+        // Against a bright environment a lit sphere is no stronger a source than the sky
+        // BSDF samples already find (measured: a point-lit ball of radiance about 0.25
+        // under a sky of 0.3 gained variance by 37%; balls of 8 times the sky's radiance,
+        // and any ball without a sky, lost it).
+        let radiance = albedo * irradiance / std::f64::consts::PI;
+        let sky = f64::from(scene.environment.max_element());
+        if choice == LitSphereSamplingChoice::Auto && radiance < LIT_SPHERE_MIN_CONTRAST * sky {
+            dim += 1;
+            continue;
+        }
+        if irradiance > 0.0 {
+            out.push(LitSphere {
+                centre,
+                radius,
+                brightness: albedo * irradiance,
+            });
+        }
+    }
+    if dim > 0 {
+        notes.push(format!(
+            "{dim} lit sphere(s) less than {LIT_SPHERE_MIN_CONTRAST} times as bright as the environment: not aimed at (lit_sphere_sampling = \"on\" would)"
+        ));
+    }
+    out
+}
+
+/// How much brighter than the environment (estimated radiance, albedo times irradiance
+/// over pi, against the environment's largest channel) a lit sphere must be for
+/// `lit_sphere_sampling = "auto"` to aim at it: set between a ball that lost (0.8 times
+/// the sky) and one that gained (8.6 times), not derived.
+pub const LIT_SPHERE_MIN_CONTRAST: f64 = 2.0;
 
 /// The footprints of the mixture, where a path can continue from a vertex to a lit surface
 /// and gather there (surfaces, max_depth >= 2): with `lit_surface_sampling = "on"` every
@@ -602,12 +724,29 @@ impl fmt::Display for Plan {
             None => writeln!(f, "  medium: none")?,
         }
         match &self.direction {
+            Some(d) if d.lights.is_empty() && d.footprints.is_empty() && d.guide.is_none() => {
+                writeln!(
+                    f,
+                    "  directions: BSDF/phase sampling, and towards {} lit sphere(s) with a share of {} where one is in view (one-sample balance heuristic)",
+                    d.spheres.len(),
+                    crate::integrator::direction::CONE_FRACTION
+                )?
+            }
             Some(d) => writeln!(
                 f,
-                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}, at the surfaces lit by lights {:?} (one-sample balance heuristic)",
+                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}, at the surfaces lit by lights {:?}{} (one-sample balance heuristic)",
                 d.bsdf_fraction,
                 d.lights,
-                d.footprints.iter().map(|f| f.light).collect::<Vec<_>>()
+                d.footprints.iter().map(|f| f.light).collect::<Vec<_>>(),
+                if d.spheres.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        ", at {} lit sphere(s) with a share of {} where one is in view",
+                        d.spheres.len(),
+                        crate::integrator::direction::CONE_FRACTION
+                    )
+                }
             )?,
             None => writeln!(f, "  directions: BSDF/phase sampling alone")?,
         }

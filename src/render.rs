@@ -172,6 +172,7 @@ impl Settings {
                     bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
                     lights: Vec::new(),
                     footprints: Vec::new(),
+                    spheres: Vec::new(),
                     guide: None,
                 })
                 .guide = Some(Arc::new(guide));
@@ -470,7 +471,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?} jitter={}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?} jitter={}",
         r.width,
         r.height,
         r.spp,
@@ -483,6 +484,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.line_sampling,
         r.direction_sampling,
         r.lit_surface_sampling,
+        r.lit_sphere_sampling,
         r.guiding,
         r.medium_split,
         r.emitter_equiangular,

@@ -7,8 +7,9 @@ use serde::Serialize;
 use crate::SceneDesc;
 use crate::scene::desc::{
     DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
-    LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-    MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
+    LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
+    MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES,
+    TRANSMITTANCE_CHOICES,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -88,6 +89,9 @@ impl BenchConfig {
                 }
                 "sampler" => r.sampler = pick(k, v, SAMPLER_CHOICES)?,
                 "jitter" => r.jitter = pick(k, v, JITTER_CHOICES)?,
+                "lit_sphere_sampling" => {
+                    r.lit_sphere_sampling = pick(k, v, LIT_SPHERE_SAMPLING_CHOICES)?
+                }
                 "march_step" => {
                     let step: f64 = v
                         .parse()
@@ -98,7 +102,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, sampler, jitter or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, sampler, jitter, lit_sphere_sampling or march_step"
                 ),
             }
         }

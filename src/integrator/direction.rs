@@ -363,6 +363,135 @@ impl Aims {
     }
 }
 
+/// A sphere that a point or spot light lights directly (`lit_sphere_sampling`), with its
+/// brightness: its mean albedo times the irradiance the plan's lights bring to its centre
+/// (unoccluded), a proxy of the radiance it reflects, for the shares between spheres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LitSphere {
+    pub centre: DVec3,
+    pub radius: f64,
+    pub brightness: f64,
+}
+
+/// The fraction of continuations drawn towards the lit spheres where a vertex sees one.
+pub const CONE_FRACTION: f64 = 0.1;
+
+/// The cone about the unit `axis` that holds a sphere: the cosine of its half-angle and
+/// 1 minus it, made from sin^2 of the half-angle without cancellation (a small sphere's
+/// 1 - cos is sin^2 / (1 + cos)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cone {
+    pub axis: DVec3,
+    pub cos_max: f64,
+    pub one_minus_cos: f64,
+}
+
+impl Cone {
+    /// The cone from c's side of a sphere at unit direction `axis`, sin of the half-angle
+    /// squared `sin2` (radius^2 / distance^2, below 1).
+    #[inline]
+    pub fn new(axis: DVec3, sin2: f64) -> Cone {
+        let cos_max = (1.0 - sin2).max(0.0).sqrt();
+        Cone {
+            axis,
+            cos_max,
+            one_minus_cos: sin2 / (1.0 + cos_max),
+        }
+    }
+
+    /// The density of directions uniform in the cone: 1 / (2 pi (1 - cos_max)) inside.
+    #[inline]
+    pub fn pdf(&self, w: DVec3) -> f64 {
+        if self.axis.dot(w) >= self.cos_max {
+            1.0 / (2.0 * PI * self.one_minus_cos)
+        } else {
+            0.0
+        }
+    }
+
+    /// A direction uniform in the cone from two uniforms.
+    #[inline]
+    pub fn sample(&self, u1: f64, u2: f64) -> DVec3 {
+        let one_minus = u1 * self.one_minus_cos;
+        let cos = 1.0 - one_minus;
+        let sin = (one_minus * (2.0 - one_minus)).max(0.0).sqrt();
+        let phi = 2.0 * PI * u2;
+        let (s, t) = basis(self.axis);
+        (self.axis * cos + (s * phi.cos() + t * phi.sin()) * sin).normalize()
+    }
+}
+
+/// The sphere-aimed part of the mixture at one vertex: for each lit sphere the vertex
+/// sees (outside it, and not wholly below a surface's tangent plane), the cone that holds
+/// it, with a share half in proportion to brightness times the cone's solid angle and
+/// half uniform. Why: a bright sphere lit by a spot is a small, strong source of light
+/// scattered once more; fog and surfaces near it found it only by their BSDF or phase
+/// samples, so its light arrived as rare large values (the showcase's speckles).
+#[derive(Clone, Debug, Default)]
+pub struct Cones {
+    /// (cone, share).
+    cones: smallvec::SmallVec<[(Cone, f64); 2]>,
+}
+
+impl Cones {
+    /// The cones at vertex c (a surface's: with its geometric normal) towards `spheres`.
+    pub fn at(&mut self, c: DVec3, normal: Option<DVec3>, spheres: &[LitSphere]) {
+        self.cones.clear();
+        let mut sum = 0.0;
+        for s in spheres {
+            let v = s.centre - c;
+            let d = v.length();
+            // Inside the sphere (or on it, within rounding) nothing is aimed at.
+            if !(d > s.radius * (1.0 + 1e-6)) || !d.is_finite() {
+                continue;
+            }
+            if normal.is_some_and(|n| v.dot(n) < -s.radius) {
+                continue;
+            }
+            let sin2 = (s.radius / d).powi(2);
+            let weight = s.brightness * sin2;
+            sum += weight;
+            self.cones.push((Cone::new(v / d, sin2), weight));
+        }
+        let n = self.cones.len() as f64;
+        for (_, w) in &mut self.cones {
+            let by_weight = if sum > 0.0 && sum.is_finite() {
+                *w / sum
+            } else {
+                1.0 / n
+            };
+            *w = 0.5 * by_weight + 0.5 / n;
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.cones.clear();
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cones.is_empty()
+    }
+
+    /// A direction: `u_pick` chooses the cone (by share), (u1, u2) the direction in it.
+    #[inline]
+    pub fn sample(&self, u_pick: f64, u1: f64, u2: f64) -> Option<DVec3> {
+        let mut acc = 0.0;
+        for (cone, p) in &self.cones {
+            acc += p;
+            if u_pick < acc {
+                return Some(cone.sample(u1, u2));
+            }
+        }
+        self.cones.last().map(|(cone, _)| cone.sample(u1, u2))
+    }
+
+    /// sum_j P_j p_j(w): the density of [`Cones::sample`] at the unit direction w.
+    #[inline]
+    pub fn pdf(&self, w: DVec3) -> f64 {
+        self.cones.iter().map(|(cone, p)| p * cone.pdf(w)).sum()
+    }
+}
+
 /// The technique for one light at c and its in-scattering potential (intensity times the
 /// integral of 1 / distance over the emitter, for the shares). None when it cannot aim.
 fn aim_at(c: DVec3, light: &Light) -> Option<(Aim, f64)> {
@@ -734,6 +863,96 @@ mod tests {
     /// The whole light-aimed mixture: its density integrates to one over the sphere
     /// (against uniform sampling) and its samples follow it (the mean of g / pdf over its
     /// own samples equals the integral of g for a smooth test function g).
+    #[test]
+    fn cone_density_integrates_to_one_and_its_sampler_follows_it() {
+        // Against quadrature about the axis, for a wide and a tiny cone (the tiny one's
+        // 1 - cos_max would have lost every digit to cancellation).
+        for (axis, sin2) in [
+            (DVec3::new(0.2, -0.9, 0.4).normalize(), 0.3),
+            (DVec3::Z, 1e-12),
+        ] {
+            let cone = Cone::new(axis, sin2);
+            // 1 - sqrt(1 - x): by its series where the difference would cancel.
+            let exact = if sin2 < 1e-4 {
+                sin2 / 2.0 + sin2 * sin2 / 8.0
+            } else {
+                1.0 - (1.0 - sin2).sqrt()
+            };
+            assert!(
+                (cone.one_minus_cos - exact).abs() <= 1e-12 * exact,
+                "{} against {exact}",
+                cone.one_minus_cos
+            );
+            if sin2 > 1e-6 {
+                let total = sphere_integral(axis, |w| cone.pdf(w));
+                assert!((total - 1.0).abs() < 2e-3, "{total}");
+            }
+            // Chi-square: 1 - cos uniform on [0, 1 - cos_max] and phi uniform, 10 x 8 bins.
+            let (s, t) = basis(axis);
+            let (nc, np) = (10usize, 8usize);
+            let mut counts = vec![0u64; nc * np];
+            let mut r = SampleRng::new(12, 0, 0);
+            let n = 200_000u64;
+            for _ in 0..n {
+                let w = cone.sample(r.f64(), r.f64());
+                assert!((w.length() - 1.0).abs() < 1e-12);
+                assert!(cone.pdf(w) > 0.0, "{w} outside the cone");
+                // 1 - cos from the perpendicular part, exact for the tiny cone too.
+                let perp = (w - axis * w.dot(axis)).length_squared();
+                let one_minus = perp / (1.0 + w.dot(axis));
+                let bc = ((one_minus / cone.one_minus_cos * nc as f64) as usize).min(nc - 1);
+                let phi = w.dot(t).atan2(w.dot(s)).rem_euclid(2.0 * PI);
+                let bp = ((phi / (2.0 * PI) * np as f64) as usize).min(np - 1);
+                counts[bc * np + bp] += 1;
+            }
+            let e = n as f64 / (nc * np) as f64;
+            let chi2: f64 = counts.iter().map(|&c| (c as f64 - e).powi(2) / e).sum();
+            // 79 degrees of freedom: the 1e-4 tail is at about 130.
+            assert!(chi2 < 130.0, "sin2 {sin2}: chi2 {chi2}");
+        }
+    }
+
+    #[test]
+    fn cones_share_by_brightness_and_skip_what_they_cannot_see() {
+        let spheres = [
+            LitSphere {
+                centre: DVec3::new(0.0, 2.0, 0.0),
+                radius: 0.5,
+                brightness: 3.0,
+            },
+            LitSphere {
+                centre: DVec3::new(0.0, -2.0, 0.0),
+                radius: 0.5,
+                brightness: 1.0,
+            },
+            LitSphere {
+                centre: DVec3::new(5.0, 0.0, 0.0),
+                radius: 6.0,
+                brightness: 1.0,
+            },
+        ];
+        let mut cones = Cones::default();
+        // In a medium at the origin: the first two (the third holds the vertex).
+        cones.at(DVec3::ZERO, None, &spheres);
+        assert_eq!(cones.cones.len(), 2);
+        let shares: Vec<f64> = cones.cones.iter().map(|(_, p)| *p).collect();
+        assert!(
+            (shares[0] - (0.5 * 0.75 + 0.25)).abs() < 1e-12,
+            "{shares:?}"
+        );
+        assert!(
+            (shares[1] - (0.5 * 0.25 + 0.25)).abs() < 1e-12,
+            "{shares:?}"
+        );
+        // On a floor facing up: the sphere below is left out.
+        cones.at(DVec3::ZERO, Some(DVec3::Y), &spheres);
+        assert_eq!(cones.cones.len(), 1);
+        // The density of the mixture of cones integrates to 1.
+        cones.at(DVec3::ZERO, None, &spheres);
+        let total = sphere_integral(DVec3::Y, |w| cones.pdf(w));
+        assert!((total - 1.0).abs() < 3e-3, "{total}");
+    }
+
     #[test]
     fn mixture_integrates_to_one_and_its_sampler_follows_it() {
         let lights = [

@@ -43,7 +43,7 @@ use glam::{DVec3, Vec3};
 use smallvec::SmallVec;
 
 use super::SurfacePoint;
-use super::direction::Aims;
+use super::direction::{Aims, CONE_FRACTION, Cones};
 use super::footprint;
 use super::guide::{self, Record};
 use crate::geometry::Ray;
@@ -602,6 +602,8 @@ struct Path<'a, 'r> {
     /// The light-aimed techniques of the direction mixture at the current vertex (empty:
     /// the BSDF or phase function alone).
     aims: Aims,
+    /// The cones towards the lit spheres at the current vertex (`lit_sphere_sampling`).
+    cones: Cones,
     /// The branch a split camera segment left for later: what lies beyond it.
     pending: Option<Fork>,
     /// A continuation whose weight waits for the first hit of its ray (footprints).
@@ -616,6 +618,21 @@ struct Path<'a, 'r> {
     /// The product of the split's weights in beta (T or 1 - T; 1 without a split):
     /// Russian roulette divides it out, so that it does not undo the split.
     split_w: f32,
+}
+
+/// The mixture's fractions at one vertex (they sum to 1).
+#[derive(Clone, Copy, Debug)]
+struct Fractions {
+    /// The BSDF's or phase function's.
+    own: f64,
+    /// The light-aimed techniques' (integrator::direction::Aims).
+    aims: f64,
+    /// The footprints' (integrator::footprint).
+    foot: f64,
+    /// The guide's (integrator::guide).
+    guided: f64,
+    /// The lit spheres' cones (integrator::direction::Cones).
+    cones: f64,
 }
 
 /// A continuation drawn from a mixture with footprints: its weight f / p_mix needs the
@@ -680,6 +697,7 @@ impl<'a, 'r> Path<'a, 'r> {
             emitter_seg: None,
             emitter_coll: None,
             aims: Aims::default(),
+            cones: Cones::default(),
             pending: None,
             deferred: None,
             guide_cdf: None,
@@ -1215,6 +1233,7 @@ impl<'a, 'r> Path<'a, 'r> {
     #[inline(always)]
     fn aim_from(&mut self, c: Vec3, normal: Option<Vec3>) -> Option<&'a DirectionPlan> {
         self.aims.clear();
+        self.cones.clear();
         self.guide_cdf = None;
         let dp = self.plan.direction.as_ref()?;
         let lights = &self.scene.lights;
@@ -1223,6 +1242,10 @@ impl<'a, 'r> Path<'a, 'r> {
             normal.map(Vec3::as_dvec3),
             dp.lights.iter().map(|&i| &lights[i]),
         );
+        if !dp.spheres.is_empty() {
+            self.cones
+                .at(c.as_dvec3(), normal.map(Vec3::as_dvec3), &dp.spheres);
+        }
         // At a surface, the cell's distribution times the cosine about the normal at the
         // bins' centres (a floor of a twentieth keeps every bin of the cell possible); in a
         // medium the cell's own (the phase function is mild next to the cell's lobes, and
@@ -1235,28 +1258,50 @@ impl<'a, 'r> Path<'a, 'r> {
             };
             self.guide_cdf = ok.then_some(local);
         }
-        (!self.aims.is_empty() || !dp.footprints.is_empty() || self.guide_cdf.is_some())
-            .then_some(dp)
+        (!self.aims.is_empty()
+            || !self.cones.is_empty()
+            || !dp.footprints.is_empty()
+            || self.guide_cdf.is_some())
+        .then_some(dp)
     }
 
-    /// The mixture's fractions at this vertex (aims and guide set): the BSDF's or phase
-    /// function's, the light-aimed techniques', the footprints', the guide's. The
-    /// techniques present here share what the BSDF leaves equally.
+    /// The mixture's fractions at this vertex (aims, cones and guide set): the BSDF's or
+    /// phase function's, the light-aimed techniques', the footprints', the guide's, the
+    /// lit spheres' cones'. The cones take [`CONE_FRACTION`] where the vertex sees a lit
+    /// sphere; the other techniques present share what the BSDF leaves of the rest equally.
     #[inline(always)]
-    fn fractions(&self, dp: &DirectionPlan) -> (f64, f64, f64, f64) {
+    fn fractions(&self, dp: &DirectionPlan) -> Fractions {
         let present = [
             !self.aims.is_empty(),
             !dp.footprints.is_empty(),
             self.guide_cdf.is_some(),
         ];
+        let cones = if self.cones.is_empty() {
+            0.0
+        } else {
+            CONE_FRACTION
+        };
         let n = present.iter().filter(|&&p| p).count();
         if n == 0 {
-            return (1.0, 0.0, 0.0, 0.0);
+            return Fractions {
+                own: 1.0 - cones,
+                aims: 0.0,
+                foot: 0.0,
+                guided: 0.0,
+                cones,
+            };
         }
-        let alpha = dp.bsdf_fraction;
-        let share = (1.0 - alpha) / n as f64;
+        let rest = 1.0 - cones;
+        let alpha = dp.bsdf_fraction * rest;
+        let share = (1.0 - dp.bsdf_fraction) * rest / n as f64;
         let f = |p: bool| if p { share } else { 0.0 };
-        (alpha, f(present[0]), f(present[1]), f(present[2]))
+        Fractions {
+            own: alpha,
+            aims: f(present[0]),
+            foot: f(present[1]),
+            guided: f(present[2]),
+            cones,
+        }
     }
 
     /// The mixture's direction at vertex x when `u_pick` (in [own, 1)) chose one of the
@@ -1271,17 +1316,29 @@ impl<'a, 'r> Path<'a, 'r> {
         u_pick: f64,
         u: [f64; 3],
     ) -> Option<(DVec3, Option<(usize, Vec3)>)> {
-        let (own, aims, foot, guided) = self.fractions(dp);
-        if u_pick < own + aims || (foot == 0.0 && guided == 0.0) {
-            return Some((self.aims.sample((u_pick - own) / aims, u)?, None));
+        let Fractions {
+            own,
+            aims,
+            foot,
+            guided,
+            cones,
+        } = self.fractions(dp);
+        let u_rest = u_pick - own;
+        if aims > 0.0 && (u_rest < aims || (cones == 0.0 && foot == 0.0 && guided == 0.0)) {
+            return Some((self.aims.sample(u_rest / aims, u)?, None));
         }
-        if guided > 0.0 && (u_pick >= own + aims + foot || foot == 0.0) {
+        let u_rest = u_rest - aims;
+        if cones > 0.0 && (u_rest < cones || (foot == 0.0 && guided == 0.0)) {
+            return Some((self.cones.sample(u_rest / cones, u[0], u[1])?, None));
+        }
+        let u_rest = u_rest - cones;
+        if guided > 0.0 && (u_rest >= foot || foot == 0.0) {
             let cdf = self.guide_cdf.as_ref()?;
-            let u_bin = (((u_pick - own - aims - foot) / guided) as f32).min(1.0 - f32::EPSILON);
+            let u_bin = (((u_rest - foot) / guided) as f32).min(1.0 - f32::EPSILON);
             let wi = guide::sample(cdf, u_bin, u[0] as f32, u[1] as f32);
             return Some((wi.as_dvec3(), None));
         }
-        let Some((k, y)) = self.footprint_sample(dp, (u_pick - own - aims) / foot, u) else {
+        let Some((k, y)) = self.footprint_sample(dp, u_rest / foot, u) else {
             self.note(|| "the footprint's light ray hit nothing: the path ends".into());
             return None;
         };
@@ -1434,9 +1491,20 @@ impl<'a, 'r> Path<'a, 'r> {
         match mixing {
             None => p_own,
             Some(dp) => {
-                let (own, aims, _, guided) = self.fractions(dp);
+                let Fractions {
+                    own,
+                    aims,
+                    guided,
+                    cones,
+                    ..
+                } = self.fractions(dp);
                 let p_aims = if aims > 0.0 {
                     aims * self.aims.pdf(wi)
+                } else {
+                    0.0
+                };
+                let p_cones = if cones > 0.0 {
+                    cones * self.cones.pdf(wi)
                 } else {
                     0.0
                 };
@@ -1444,7 +1512,7 @@ impl<'a, 'r> Path<'a, 'r> {
                     Some(cdf) if guided > 0.0 => guided * f64::from(guide::pdf(cdf, wi.as_vec3())),
                     _ => 0.0,
                 };
-                own * p_own + p_aims + p_guide
+                own * p_own + p_aims + p_guide + p_cones
             }
         }
     }
@@ -1455,7 +1523,7 @@ impl<'a, 'r> Path<'a, 'r> {
     fn footprint_term(&mut self, mixing: Option<&DirectionPlan>, x: Vec3, q: Vec3, n: Vec3) -> f64 {
         match mixing {
             Some(dp) if !dp.footprints.is_empty() => {
-                let (_, _, frac, _) = self.fractions(dp);
+                let frac = self.fractions(dp).foot;
                 frac * self.footprint_pdf(dp, x, q, n, None)
             }
             _ => 0.0,
@@ -1479,7 +1547,7 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let (own, _, foot, _) = self.fractions(dp);
+                let Fractions { own, foot, .. } = self.fractions(dp);
                 let mut drawn = None;
                 let wi = if u_pick < own {
                     phase::hg_sample(d, g, u[0], u[1]).0
@@ -1822,7 +1890,7 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(dp) => {
                 let u_pick = self.rng.f64();
                 let u = [self.rng.f64(), self.rng.f64(), self.rng.f64()];
-                let (own, _, foot, _) = self.fractions(dp);
+                let Fractions { own, foot, .. } = self.fractions(dp);
                 let wi = if u_pick < own {
                     let u_lobe = (u_pick / own) as f32;
                     let u_dir = [u[0] as f32, u[1] as f32];

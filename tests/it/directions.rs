@@ -180,8 +180,14 @@ fn plan_mixes_and_splits_where_lights_are_inside_scattering_fog() {
     );
     assert!(p.medium.unwrap().split);
     assert!(p.to_string().contains("directions: mixture"), "{p}");
-    // Surfaces only: nothing to aim through.
+    // Surfaces only: no light to aim through (the lit ball is aimed at by its cone,
+    // tests/it/spheres.rs; without it the BSDF alone).
     let p = plan(&load("bench/surfaces.toml"));
+    assert!(p.medium.is_none());
+    assert!(p.direction.as_ref().is_some_and(|d| d.lights.is_empty()));
+    let mut surfaces = load("bench/surfaces.toml");
+    surfaces.render.lit_sphere_sampling = verity::scene::desc::LitSphereSamplingChoice::Off;
+    let p = plan(&surfaces);
     assert!(p.direction.is_none() && p.medium.is_none());
     assert!(
         p.to_string()
@@ -195,8 +201,10 @@ fn plan_mixes_and_splits_where_lights_are_inside_scattering_fog() {
     } else {
         panic!("spot.toml's first light is a spot");
     }
+    // (No light is aimed at; the spot-lit ball may still be, by its cone: tests/it/spheres.rs.)
+    let no_aims = |p: &Plan| p.direction.as_ref().is_none_or(|d| d.lights.is_empty());
     let p = plan(&far);
-    assert!(p.direction.is_none(), "{p}");
+    assert!(no_aims(&p), "{p}");
     assert!(
         p.notes
             .iter()
@@ -205,7 +213,7 @@ fn plan_mixes_and_splits_where_lights_are_inside_scattering_fog() {
     );
     // The showcase's lights hang where its height fog has thinned out: not aimed at.
     let p = plan(&load("showcase.toml"));
-    assert!(p.direction.is_none(), "{p}");
+    assert!(no_aims(&p), "{p}");
     assert!(
         p.notes.iter().any(|n| n.contains("in fog thinner than")),
         "{p}"

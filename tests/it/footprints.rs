@@ -272,10 +272,13 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
         )
         .unwrap();
         let p = Plan::of(&verity::Scene::build(&d).unwrap());
+        // None: no mixture, or a mixture without footprints (the cones towards the room's
+        // lit ball make a mixture of their own, tests/it/spheres.rs).
         let lights = p
             .direction
             .as_ref()
-            .map(|dp| dp.footprints.iter().map(|f| f.light).collect::<Vec<_>>());
+            .map(|dp| dp.footprints.iter().map(|f| f.light).collect::<Vec<_>>())
+            .filter(|l| !l.is_empty());
         (lights, p.to_string())
     };
     let thick = format!(
@@ -294,7 +297,7 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     assert_eq!(plan(&room(SPOT), "on", "auto").0, Some(vec![0]));
     assert_eq!(plan(&thin, "on", "auto").0, Some(vec![0, 1]));
     // "off", and BSDF sampling alone, leave them out.
-    assert_eq!(plan(&thick, "off", "auto").0.map(|v| v.len()), Some(0));
+    assert_eq!(plan(&thick, "off", "auto").0, None);
     assert_eq!(plan(&thick, "on", "bsdf").0, None);
     // A line light has no footprint; max_depth 1 has no continuation to aim.
     let line = room(

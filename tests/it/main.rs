@@ -23,6 +23,7 @@ mod raster;
 mod reference;
 mod sampler;
 mod shards;
+mod spheres;
 mod stress;
 mod surfaces;
 mod validate;

@@ -44,10 +44,10 @@ pub use raster::{FogChoice, GammaDesc, HeightFogChoice, RasterDesc, RasterLineLi
 pub use render::{
     DIRECTION_SAMPLING_CHOICES, DirectionSamplingChoice, EMITTER_EQUIANGULAR_CHOICES,
     EmitterEquiangularChoice, GUIDING_CHOICES, GuidingChoice, IntegratorKind, JITTER_CHOICES,
-    JitterChoice, LINE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LineSamplingChoice,
-    LitSurfaceSamplingChoice, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, MediumSamplingChoice,
-    MediumSplitChoice, RenderDesc, SAMPLER_CHOICES, SamplerChoice, TRANSMITTANCE_CHOICES,
-    TransmittanceChoice, pick,
+    JitterChoice, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
+    LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice, MEDIUM_SAMPLING_CHOICES,
+    MEDIUM_SPLIT_CHOICES, MediumSamplingChoice, MediumSplitChoice, RenderDesc, SAMPLER_CHOICES,
+    SamplerChoice, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick,
 };
 
 /// The whole scene file, validated value by value.

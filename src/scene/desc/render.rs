@@ -77,6 +77,15 @@ pub enum SamplerChoice {
     Sobol,
 }
 
+/// Whether the direction mixture also aims continuations at the spheres a point or spot
+/// light lights directly (integrator::direction::Cones).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LitSphereSamplingChoice {
+    Auto,
+    Off,
+    On,
+}
+
 /// How the pixel jitter is drawn (crate::jitter): "auto" mixes in a density about the
 /// images of point and spot lights in fog.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -172,6 +181,13 @@ pub const SAMPLER_CHOICES: &[(&str, SamplerChoice)] = &[
     ("sobol", SamplerChoice::Sobol),
 ];
 
+/// The words of `lit_sphere_sampling` and what they mean.
+pub const LIT_SPHERE_SAMPLING_CHOICES: &[(&str, LitSphereSamplingChoice)] = &[
+    ("auto", LitSphereSamplingChoice::Auto),
+    ("off", LitSphereSamplingChoice::Off),
+    ("on", LitSphereSamplingChoice::On),
+];
+
 /// The words of `jitter` and what they mean.
 pub const JITTER_CHOICES: &[(&str, JitterChoice)] = &[
     ("auto", JitterChoice::Auto),
@@ -220,6 +236,7 @@ pub struct RenderDesc {
     pub emitter_equiangular: EmitterEquiangularChoice,
     pub sampler: SamplerChoice,
     pub jitter: JitterChoice,
+    pub lit_sphere_sampling: LitSphereSamplingChoice,
 }
 
 impl RenderDesc {
@@ -253,6 +270,7 @@ impl Default for RenderDesc {
             emitter_equiangular: EmitterEquiangularChoice::Auto,
             sampler: SamplerChoice::Auto,
             jitter: JitterChoice::Auto,
+            lit_sphere_sampling: LitSphereSamplingChoice::Auto,
         }
     }
 }
@@ -275,6 +293,7 @@ const RENDER_KEYS: &[&str] = &[
     "emitter_equiangular",
     "sampler",
     "jitter",
+    "lit_sphere_sampling",
 ];
 
 pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
@@ -320,6 +339,11 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
         )?,
         sampler: t.choice("sampler", d.sampler, SAMPLER_CHOICES)?,
         jitter: t.choice("jitter", d.jitter, JITTER_CHOICES)?,
+        lit_sphere_sampling: t.choice(
+            "lit_sphere_sampling",
+            d.lit_sphere_sampling,
+            LIT_SPHERE_SAMPLING_CHOICES,
+        )?,
     };
     t.finish(RENDER_KEYS)?;
     Ok(r)

@@ -1,0 +1,287 @@
+//! Continuations aimed at the spheres a light lights (`lit_sphere_sampling`, the cones of
+//! integrator::direction). The cone's density and sampler, and the shares, are unit tests
+//! there.
+//!
+//! - Unbiased: images with the cones on equal those with them off within 4.5 sigma, image
+//!   mean and blocks, on the showcase (the mixture is otherwise off there) and spot.toml
+//!   (lights aimed at and footprints beside them).
+//! - It does what it is for: the fog around a spot-lit ball loses variance.
+//! - The plan: which spheres are lit (inside the spot's cone, not emitting, reflecting),
+//!   what "on", "off", `direction_sampling = "bsdf"` and max_depth 1 do, what `render -v`
+//!   says, and the key and the flag.
+
+use std::path::Path;
+
+use crate::common;
+
+use verity::plan::Plan;
+use verity::scene::desc::{LIT_SPHERE_SAMPLING_CHOICES, pick};
+
+/// `scenes/NAME.toml` at 40x30 with independent numbers (honest variances), `spp`, `seed`
+/// and `lit_sphere_sampling` set.
+fn scene_file(name: &str, mode: &str, spp: u32, seed: u64) -> verity::Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
+    let mut desc = verity::SceneDesc::load(&path).unwrap();
+    desc.render.width = 40;
+    desc.render.height = 30;
+    desc.render.spp = spp;
+    desc.render.seed = seed;
+    desc.render.sampler = pick(
+        "sampler",
+        "independent",
+        verity::scene::desc::SAMPLER_CHOICES,
+    )
+    .unwrap();
+    desc.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
+    verity::Scene::build(&desc).unwrap()
+}
+
+#[test]
+fn cones_on_render_the_image_of_cones_off() {
+    let mut failures = Vec::new();
+    for (name, spp) in [("showcase", 256), ("spot", 512)] {
+        let on = common::run(&scene_file(name, "on", spp, 21), None);
+        let off = common::run(&scene_file(name, "off", spp, 22), None);
+        failures.extend(common::block_departures(
+            &format!("{name}, cones on against off,"),
+            &common::blocks(&off, 4),
+            &common::blocks(&on, 4),
+            4.5,
+        ));
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A ball in thin fog, a spot aimed at it from the camera's side: the fog around the ball
+/// is lit by the beam and by the ball. Independent numbers, so the film's variance is the
+/// estimator's.
+const BALL_IN_FOG: &str = r#"
+[render]
+width = 32
+height = 24
+max_depth = 2
+spp = 256
+sampler = "independent"
+
+[camera]
+eye = [0.0, 1.0, 5.0]
+target = [0.0, 1.0, 0.0]
+fov_y = 40.0
+
+[[material]]
+name = "white"
+albedo = 0.8
+
+[[object]]
+shape = "sphere"
+material = "white"
+scale = 0.5
+translate = [0.0, 1.0, 0.0]
+
+[[light]]
+kind = "spot"
+position = [1.0, 1.8, 1.5]
+direction = [-1.0, -0.8, -1.5]
+inner_angle = 12.0
+outer_angle = 16.0
+intensity = 40.0
+
+[medium]
+density = 0.05
+albedo = 0.9
+g = 0.0
+"#;
+
+fn ball_in_fog(mode: &str, seed: u64) -> verity::render::RenderResult {
+    let mut d = common::desc(BALL_IN_FOG);
+    d.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
+    d.render.seed = seed;
+    common::run(&verity::Scene::build(&d).unwrap(), None)
+}
+
+#[test]
+fn the_cones_take_variance_from_what_the_lit_ball_lights() {
+    // Fog vertices found the ball by phase samples alone, as rare large values; with the
+    // cones a tenth of them go towards it. The summed variance of the pixel means falls
+    // (measured 1.45x; 1.2x asserted). Without the cones the film's own estimate misses
+    // part of the tail (pixels none of whose samples found the ball), so the true ratio is
+    // larger. The two images agree, block by block.
+    let (on, off) = (ball_in_fog("on", 31), ball_in_fog("off", 32));
+    let sum = |r: &verity::render::RenderResult| {
+        r.film
+            .pixels
+            .iter()
+            .map(|p| p.var_of_mean().iter().sum::<f64>())
+            .sum::<f64>()
+    };
+    let (v_on, v_off) = (sum(&on), sum(&off));
+    assert!(
+        v_on * 1.2 < v_off,
+        "variance {v_on} with the cones, {v_off} without"
+    );
+    let failures = common::block_departures(
+        "ball in fog, cones on against off,",
+        &common::blocks(&off, 4),
+        &common::blocks(&on, 4),
+        4.5,
+    );
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A floor and three balls under a spot light aimed at the first: the second lies outside
+/// the cone, the third emits.
+const BALLS: &str = r#"
+[render]
+width = 16
+height = 12
+max_depth = 3
+
+[camera]
+eye = [0.0, 1.5, 6.0]
+target = [0.0, 0.5, 0.0]
+
+[[material]]
+name = "grey"
+albedo = 0.5
+
+[[material]]
+name = "lamp"
+albedo = 0.5
+emission = 2.0
+
+[[object]]
+shape = "plane"
+material = "grey"
+scale = 5.0
+
+[[object]]
+shape = "sphere"
+material = "grey"
+scale = 0.5
+translate = [0.0, 0.5, 0.0]
+
+[[object]]
+shape = "sphere"
+material = "grey"
+scale = 0.4
+translate = [3.0, 0.4, 0.0]
+
+[[object]]
+shape = "sphere"
+material = "lamp"
+scale = 0.3
+translate = [0.3, 0.3, 0.8]
+
+[[light]]
+kind = "spot"
+position = [0.0, 4.0, 0.0]
+direction = [0.0, -1.0, 0.0]
+inner_angle = 10.0
+outer_angle = 20.0
+intensity = 50.0
+"#;
+
+#[test]
+fn the_plan_aims_at_the_spheres_its_lights_light() {
+    let plan = |text: &str, mode: &str, direction: &str| {
+        let mut d = common::desc(text);
+        d.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
+        d.render.direction_sampling = pick(
+            "direction",
+            direction,
+            verity::scene::desc::DIRECTION_SAMPLING_CHOICES,
+        )
+        .unwrap();
+        let p = Plan::of(&verity::Scene::build(&d).unwrap());
+        let spheres = p.direction.as_ref().map(|dp| {
+            dp.spheres
+                .iter()
+                .map(|s| (s.centre.x, s.radius))
+                .collect::<Vec<_>>()
+        });
+        (spheres, p.to_string())
+    };
+    // The ball in the cone, not the one outside it nor the lamp.
+    let (spheres, text) = plan(BALLS, "auto", "auto");
+    let spheres = spheres.expect("a mixture");
+    assert_eq!(spheres.len(), 1, "{spheres:?}");
+    assert!(spheres[0].0.abs() < 1e-6 && (spheres[0].1 - 0.5).abs() < 1e-6);
+    assert!(text.contains("towards 1 lit sphere(s)"), "{text}");
+    assert_eq!(plan(BALLS, "on", "auto").0.map(|s| s.len()), Some(1));
+    // A wider cone lights the second ball too.
+    let wide = BALLS.replace("outer_angle = 20.0", "outer_angle = 60.0");
+    assert_eq!(plan(&wide, "auto", "auto").0.map(|s| s.len()), Some(2));
+    // "off", BSDF sampling alone and max_depth 1 aim at none.
+    assert_eq!(plan(BALLS, "off", "auto").0, None);
+    assert_eq!(plan(BALLS, "on", "bsdf").0, None);
+    let depth1 = BALLS.replace("max_depth = 3", "max_depth = 1");
+    let (spheres, text) = plan(&depth1, "on", "auto");
+    assert_eq!(spheres, None);
+    assert!(
+        text.contains("nothing gathers after a continuation"),
+        "{text}"
+    );
+    // A light inside the sphere lights nothing outside it.
+    let inside = BALLS.replace("position = [0.0, 4.0, 0.0]", "position = [0.0, 0.5, 0.0]");
+    assert_eq!(plan(&inside, "auto", "auto").0, None);
+}
+
+#[test]
+fn the_key_and_the_flag_are_read_and_wrong_words_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = BALLS.replace(
+        "max_depth = 3",
+        "max_depth = 3\nlit_sphere_sampling = \"off\"",
+    );
+    std::fs::write(dir.path().join("a.toml"), &text).unwrap();
+    let v = |args: &[&str]| {
+        let out = common::cli::verity_in(dir.path(), args);
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned()
+                + &String::from_utf8_lossy(&out.stderr),
+        )
+    };
+    let (code, out) = v(&["render", "a.toml", "--spp", "2", "-v", "-o", "x"]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(!out.contains("lit sphere"), "{out}");
+    let args = [
+        "render",
+        "a.toml",
+        "--spp",
+        "2",
+        "-v",
+        "--lit-sphere-sampling",
+        "on",
+        "-o",
+        "x",
+    ];
+    let (code, out) = v(&args);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(out.contains("towards 1 lit sphere(s)"), "{out}");
+    let (code, out) = v(&[
+        "render",
+        "a.toml",
+        "--lit-sphere-sampling",
+        "yes",
+        "-o",
+        "x",
+    ]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("--lit-sphere-sampling") && out.contains("\"off\""),
+        "{out}"
+    );
+    std::fs::write(
+        dir.path().join("b.toml"),
+        text.replace("lit_sphere_sampling = \"off\"", "lit_sphere_sampling = 1"),
+    )
+    .unwrap();
+    let (code, out) = v(&["render", "b.toml", "-o", "y"]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("b.toml") && out.contains("lit_sphere_sampling"),
+        "{out}"
+    );
+    assert!(!dir.path().join("y.exr").exists());
+}
