@@ -166,7 +166,7 @@ impl Plan {
         } else {
             if emitting_spheres {
                 notes.push(
-                    "emitting spheres are reached by BSDF and phase sampling only (no next-event estimation of them)"
+                    "emitting spheres have no next-event estimation: BSDF and phase sampling reach them, and the cones of lit_sphere_sampling"
                         .into(),
                 );
             }
@@ -444,10 +444,11 @@ fn direction_plan(
     })
 }
 
-/// The lit spheres of the mixture (`lit_sphere_sampling`): the spheres of the scene that do
-/// not emit, reflect (albedo above 0) and lie where a point or spot light reaches (inside a
-/// spot's cone, within `range`, the light outside them), each with its brightness (mean
-/// albedo times the lights' unoccluded irradiance at its centre, for the shares). None with
+/// The bright spheres of the mixture (`lit_sphere_sampling`): the spheres of the scene that
+/// emit, or reflect (albedo above 0) where a point or spot light reaches (inside a spot's
+/// cone, within `range`, the light outside them), each with its brightness (pi times its
+/// estimated radiance: the mean emission plus the mean albedo times the lights' unoccluded
+/// irradiance at its centre over pi, for the shares). None with
 /// "off", `direction_sampling = "bsdf"`, or max_depth 1 (nothing gathers after the
 /// continuation). "auto" leaves out the lights whose lit surfaces the footprints already
 /// aim at (measured, docs/PERFORMANCE.md: with them the cones cost 10% to 20% on spot.toml
@@ -481,7 +482,9 @@ fn lit_spheres(
         let material = &scene.materials[s.material as usize];
         let albedo = material.at(glam::Vec2::splat(0.5)).albedo();
         let albedo = f64::from(albedo.x + albedo.y + albedo.z) / 3.0;
-        if material.emits() || !(albedo > 0.0) {
+        let emission = material.emission;
+        let emission = f64::from(emission.x + emission.y + emission.z) / 3.0;
+        if !(albedo > 0.0) && !(emission > 0.0) {
             continue;
         }
         let m = s.world_from_object.matrix3;
@@ -532,23 +535,26 @@ fn lit_spheres(
         // BSDF samples already find (measured: a point-lit ball of radiance about 0.25
         // under a sky of 0.3 gained variance by 37%; balls of 8 times the sky's radiance,
         // and any ball without a sky, lost it).
-        let radiance = albedo * irradiance / std::f64::consts::PI;
+        // An emitting sphere has no next-event estimation: the cones are its only
+        // technique besides the BSDF and phase function.
+        let radiance = emission + albedo * irradiance / std::f64::consts::PI;
+        if !(radiance > 0.0) {
+            continue;
+        }
         let sky = f64::from(scene.environment.max_element());
         if choice == LitSphereSamplingChoice::Auto && radiance < LIT_SPHERE_MIN_CONTRAST * sky {
             dim += 1;
             continue;
         }
-        if irradiance > 0.0 {
-            out.push(LitSphere {
-                centre,
-                radius,
-                brightness: albedo * irradiance,
-            });
-        }
+        out.push(LitSphere {
+            centre,
+            radius,
+            brightness: std::f64::consts::PI * radiance,
+        });
     }
     if dim > 0 {
         notes.push(format!(
-            "{dim} lit sphere(s) less than {LIT_SPHERE_MIN_CONTRAST} times as bright as the environment: not aimed at (lit_sphere_sampling = \"on\" would)"
+            "{dim} bright sphere(s) less than {LIT_SPHERE_MIN_CONTRAST} times as bright as the environment: not aimed at (lit_sphere_sampling = \"on\" would)"
         ));
     }
     out
@@ -727,7 +733,7 @@ impl fmt::Display for Plan {
             Some(d) if d.lights.is_empty() && d.footprints.is_empty() && d.guide.is_none() => {
                 writeln!(
                     f,
-                    "  directions: BSDF/phase sampling, and towards {} lit sphere(s) with a share of {} where one is in view (one-sample balance heuristic)",
+                    "  directions: BSDF/phase sampling, and towards {} bright sphere(s) (lit or emitting) with a share of {} where one is in view (one-sample balance heuristic)",
                     d.spheres.len(),
                     crate::integrator::direction::CONE_FRACTION
                 )?
@@ -742,7 +748,7 @@ impl fmt::Display for Plan {
                     String::new()
                 } else {
                     format!(
-                        ", at {} lit sphere(s) with a share of {} where one is in view",
+                        ", at {} bright sphere(s) (lit or emitting) with a share of {} where one is in view",
                         d.spheres.len(),
                         crate::integrator::direction::CONE_FRACTION
                     )

@@ -128,8 +128,117 @@ fn the_cones_take_variance_from_what_the_lit_ball_lights() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// A floor lit by a small glowing ball alone: no light, no next-event estimation of the
+/// ball; BSDF samples find it as rare large values.
+const GLOW: &str = r#"
+[render]
+width = 24
+height = 16
+max_depth = 2
+spp = 256
+sampler = "independent"
+
+[camera]
+eye = [0.0, 2.0, 4.0]
+target = [0.0, 0.0, 0.0]
+
+[[material]]
+name = "grey"
+albedo = 0.5
+
+[[material]]
+name = "lamp"
+albedo = 0.0
+emission = 20.0
+
+[[object]]
+shape = "plane"
+material = "grey"
+scale = 4.0
+
+[[object]]
+shape = "sphere"
+material = "lamp"
+scale = 0.15
+translate = [0.0, 0.6, 0.0]
+"#;
+
+/// The closed form of GLOW at film position (fx, fy): the ball's emission where the ray
+/// meets it; on the floor, albedo times the emission times (r / d)^2 times the cosine
+/// towards the ball's centre (the irradiance of a uniform sphere wholly above the
+/// horizon, pi L (r / d)^2 cos, times albedo / pi); black beyond the floor.
+fn glow_closed_form(scene: &verity::Scene, fx: f64, fy: f64) -> [f64; 3] {
+    let ray = scene.camera.ray(fx, fy, 24, 16);
+    let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3().normalize());
+    let (c, r) = (glam::DVec3::new(0.0, 0.6, 0.0), 0.15);
+    // The ball first: |o + t d - c| = r.
+    let oc = o - c;
+    let b = oc.dot(d);
+    let disc = b * b - (oc.length_squared() - r * r);
+    if disc >= 0.0 && -b - disc.sqrt() > 0.0 {
+        return [20.0; 3];
+    }
+    if d.y >= 0.0 || d.y.is_nan() {
+        return [0.0; 3];
+    }
+    let p = o + d * (-o.y / d.y);
+    if p.x.abs() > 4.0 || p.z.abs() > 4.0 {
+        return [0.0; 3];
+    }
+    let v = c - p;
+    let dist2 = v.length_squared();
+    let cos = v.y / dist2.sqrt();
+    [0.5 * 20.0 * r * r / dist2 * cos; 3]
+}
+
+#[test]
+fn an_emitting_sphere_is_aimed_at_without_lights() {
+    // The glowing ball, the floor's only light, has no next-event estimation: with the
+    // cones its light on the floor matches the closed form pixel by pixel (the oracle's
+    // jitter variance over each footprint as the floor of each pixel's variance: the
+    // ball's edges). Without them the floor's summed variance is higher: measured 4.8x,
+    // 3x asserted (many floor pixels never found the ball in 256 samples, so that side's
+    // own estimate understates it).
+    let run = |mode: &str, seed: u64| {
+        let mut d = common::desc(GLOW);
+        d.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
+        d.render.seed = seed;
+        let scene = verity::Scene::build(&d).unwrap();
+        let r = common::run(&scene, None);
+        (scene, r)
+    };
+    let (scene, on) = run("auto", 41);
+    let (_, off) = run("off", 42);
+    let expected: Vec<([f64; 3], f64)> = (0..24 * 16)
+        .map(|i| {
+            common::footprint(16, i % 24, i / 24, |fx, fy| {
+                glow_closed_form(&scene, fx, fy)
+            })
+        })
+        .collect();
+    let (max_z, mean_z, n) = common::z_scores(&on, &expected, 1e-6);
+    assert!(
+        max_z < 5.0 && mean_z.abs() < 0.2,
+        "max z {max_z}, mean z {mean_z} over {n}"
+    );
+    let floor = |r: &verity::render::RenderResult| {
+        r.film
+            .pixels
+            .iter()
+            .zip(&expected)
+            .filter(|(_, (e, _))| e[0] < 1.0)
+            .map(|(p, _)| p.var_of_mean().iter().sum::<f64>())
+            .sum::<f64>()
+    };
+    let (v_on, v_off) = (floor(&on), floor(&off));
+    assert!(
+        v_on * 3.0 < v_off,
+        "variance {v_on} with the cones, {v_off} without"
+    );
+}
+
 /// A floor and three balls under a spot light aimed at the first: the second lies outside
-/// the cone, the third emits.
+/// the cone, the third emits (and is aimed at for that).
 const BALLS: &str = r#"
 [render]
 width = 16
@@ -201,16 +310,17 @@ fn the_plan_aims_at_the_spheres_its_lights_light() {
         });
         (spheres, p.to_string())
     };
-    // The ball in the cone, not the one outside it nor the lamp.
+    // The ball in the cone and the lamp (it emits), not the ball outside the cone.
     let (spheres, text) = plan(BALLS, "auto", "auto");
     let spheres = spheres.expect("a mixture");
-    assert_eq!(spheres.len(), 1, "{spheres:?}");
+    assert_eq!(spheres.len(), 2, "{spheres:?}");
     assert!(spheres[0].0.abs() < 1e-6 && (spheres[0].1 - 0.5).abs() < 1e-6);
-    assert!(text.contains("towards 1 lit sphere(s)"), "{text}");
-    assert_eq!(plan(BALLS, "on", "auto").0.map(|s| s.len()), Some(1));
+    assert!((spheres[1].0 - 0.3).abs() < 1e-6 && (spheres[1].1 - 0.3).abs() < 1e-6);
+    assert!(text.contains("towards 2 bright sphere(s)"), "{text}");
+    assert_eq!(plan(BALLS, "on", "auto").0.map(|s| s.len()), Some(2));
     // A wider cone lights the second ball too.
     let wide = BALLS.replace("outer_angle = 20.0", "outer_angle = 60.0");
-    assert_eq!(plan(&wide, "auto", "auto").0.map(|s| s.len()), Some(2));
+    assert_eq!(plan(&wide, "auto", "auto").0.map(|s| s.len()), Some(3));
     // "off", BSDF sampling alone and max_depth 1 aim at none.
     assert_eq!(plan(BALLS, "off", "auto").0, None);
     assert_eq!(plan(BALLS, "on", "bsdf").0, None);
@@ -221,9 +331,9 @@ fn the_plan_aims_at_the_spheres_its_lights_light() {
         text.contains("nothing gathers after a continuation"),
         "{text}"
     );
-    // A light inside the sphere lights nothing outside it.
+    // A light inside the sphere lights nothing outside it: the lamp alone.
     let inside = BALLS.replace("position = [0.0, 4.0, 0.0]", "position = [0.0, 0.5, 0.0]");
-    assert_eq!(plan(&inside, "auto", "auto").0, None);
+    assert_eq!(plan(&inside, "auto", "auto").0.map(|s| s.len()), Some(1));
 }
 
 #[test]
@@ -244,7 +354,7 @@ fn the_key_and_the_flag_are_read_and_wrong_words_refused() {
     };
     let (code, out) = v(&["render", "a.toml", "--spp", "2", "-v", "-o", "x"]);
     assert_eq!(code, Some(0), "{out}");
-    assert!(!out.contains("lit sphere"), "{out}");
+    assert!(!out.contains("bright sphere"), "{out}");
     let args = [
         "render",
         "a.toml",
@@ -258,7 +368,7 @@ fn the_key_and_the_flag_are_read_and_wrong_words_refused() {
     ];
     let (code, out) = v(&args);
     assert_eq!(code, Some(0), "{out}");
-    assert!(out.contains("towards 1 lit sphere(s)"), "{out}");
+    assert!(out.contains("towards 2 bright sphere(s)"), "{out}");
     let (code, out) = v(&[
         "render",
         "a.toml",
