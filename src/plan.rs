@@ -73,8 +73,8 @@ pub struct DirectionPlan {
     pub lights: Vec<usize>,
     /// The lights whose directly lit surfaces are aimed at, with their shares.
     pub footprints: Vec<Footprint>,
-    /// The spheres that point and spot lights light directly, aimed at by cones
-    /// (`lit_sphere_sampling`; integrator::direction::Cones).
+    /// The bright spheres (emitting, or lit directly by point and spot lights), aimed at
+    /// by cones (`lit_sphere_sampling`; integrator::direction::Cones).
     pub spheres: Vec<LitSphere>,
     /// The learnt directions (`guiding`): set by the training before the render
     /// (render::Settings::prepare), None until then.
@@ -531,16 +531,16 @@ fn lit_spheres(
             let mean = f64::from(intensity.x + intensity.y + intensity.z) / 3.0;
             irradiance += mean / (d * d);
         }
-        // Against a bright environment a lit sphere is no stronger a source than the sky
-        // BSDF samples already find (measured: a point-lit ball of radiance about 0.25
-        // under a sky of 0.3 gained variance by 37%; balls of 8 times the sky's radiance,
-        // and any ball without a sky, lost it).
         // An emitting sphere has no next-event estimation: the cones are its only
         // technique besides the BSDF and phase function.
         let radiance = emission + albedo * irradiance / std::f64::consts::PI;
         if !(radiance > 0.0) {
             continue;
         }
+        // Against a bright environment a lit sphere is no stronger a source than the sky
+        // that BSDF samples already find (measured: with the cones, a point-lit ball of
+        // radiance about 0.25 under a sky of 0.3 had 37% more variance; a ball of 8.6
+        // times the sky's radiance, and the first ball without the sky, had less).
         let sky = f64::from(scene.environment.max_element());
         if choice == LitSphereSamplingChoice::Auto && radiance < LIT_SPHERE_MIN_CONTRAST * sky {
             dim += 1;
@@ -560,8 +560,8 @@ fn lit_spheres(
     out
 }
 
-/// How much brighter than the environment (estimated radiance, albedo times irradiance
-/// over pi, against the environment's largest channel) a lit sphere must be for
+/// How much brighter than the environment (estimated radiance: emission plus albedo times
+/// irradiance over pi, against the environment's largest channel) a sphere must be for
 /// `lit_sphere_sampling = "auto"` to aim at it: set between a ball that lost (0.8 times
 /// the sky) and one that gained (8.6 times), not derived.
 pub const LIT_SPHERE_MIN_CONTRAST: f64 = 2.0;

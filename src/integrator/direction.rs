@@ -1,5 +1,6 @@
 //! The continuation direction at a scattering event: the BSDF or phase sampler mixed with
-//! densities aimed at the lights (`direction_sampling = "mixture"`).
+//! densities aimed at the lights (`direction_sampling = "mixture"`), and with cones towards
+//! bright spheres (`lit_sphere_sampling`, [`Cones`]).
 //!
 //! Why: at a vertex c the next segment gathers the light scattered along it by equiangular
 //! samples, whose estimate for a ray at angle theta from the direction to a light at
@@ -363,9 +364,10 @@ impl Aims {
     }
 }
 
-/// A sphere that a point or spot light lights directly (`lit_sphere_sampling`), with its
-/// brightness: its mean albedo times the irradiance the plan's lights bring to its centre
-/// (unoccluded), a proxy of the radiance it reflects, for the shares between spheres.
+/// A bright sphere (`lit_sphere_sampling`): one that emits, or that a point or spot light
+/// lights directly, with its brightness: pi times its estimated radiance (the mean
+/// emission, plus the mean albedo times the unoccluded irradiance the plan's lights bring
+/// to its centre over pi), for the shares between spheres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LitSphere {
     pub centre: DVec3,
@@ -373,7 +375,8 @@ pub struct LitSphere {
     pub brightness: f64,
 }
 
-/// The fraction of continuations drawn towards the lit spheres where a vertex sees one.
+/// The fraction of continuations drawn towards the bright spheres where a vertex sees one
+/// (measured on the showcase: 0.05 and 0.1 gained the most, 0.25 less; docs/PERFORMANCE.md).
 pub const CONE_FRACTION: f64 = 0.1;
 
 /// The cone about the unit `axis` that holds a sphere: the cosine of its half-angle and
@@ -421,12 +424,13 @@ impl Cone {
     }
 }
 
-/// The sphere-aimed part of the mixture at one vertex: for each lit sphere the vertex
+/// The sphere-aimed part of the mixture at one vertex: for each bright sphere the vertex
 /// sees (outside it, and not wholly below a surface's tangent plane), the cone that holds
 /// it, with a share half in proportion to brightness times the cone's solid angle and
-/// half uniform. Why: a bright sphere lit by a spot is a small, strong source of light
-/// scattered once more; fog and surfaces near it found it only by their BSDF or phase
-/// samples, so its light arrived as rare large values (the showcase's speckles).
+/// half uniform. Why: a ball lit by a spot, or one that glows, is a small, strong source;
+/// fog and surfaces near it found it only by their BSDF or phase samples, so its light
+/// arrived as rare large values (the showcase's speckles). An emitting sphere has no
+/// next-event estimation, so the cones are its only light-aimed technique.
 #[derive(Clone, Debug, Default)]
 pub struct Cones {
     /// (cone, share).
