@@ -197,8 +197,9 @@ struct RenderArgs {
     /// with a density about the images of point and spot lights in fog), lights, uniform.
     #[arg(long, value_name = "NAME")]
     jitter: Option<String>,
-    /// Whether the direction mixture also aims at the spheres a point or spot light lights
-    /// directly (overrides [render] lit_sphere_sampling): auto (= on), on, off.
+    /// Whether the direction mixture also aims at bright spheres, emitting or lit directly
+    /// by a point or spot light (overrides [render] lit_sphere_sampling): auto (where no
+    /// footprint aims at their lights and they outshine the environment), on, off.
     #[arg(long, value_name = "NAME")]
     lit_sphere_sampling: Option<String>,
     /// Worker threads (default: all cores).
