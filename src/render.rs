@@ -221,8 +221,9 @@ fn train_guide(scene: &Scene, plan: &Plan, spp: u32) -> Option<Guide> {
 /// The start of one sample of one pixel: its random stream (`[render] sampler`), the
 /// camera ray through a point jittered by the stream's first two numbers (the pixel centre
 /// when the scene asks for one sample per pixel), and the jitter's weight (crate::jitter:
-/// 1 for the uniform jitter; 0 for a draw outside the pixel, a sample of value 0). Both
-/// integrators, and the replay, start every sample here.
+/// 1 for the uniform jitter; 0 for a point exactly on a light's image, where the mixture's
+/// density is infinite: a sample of value 0). Both integrators, and the replay, start
+/// every sample here.
 #[inline]
 pub fn camera_sample(
     scene: &Scene,

@@ -101,7 +101,7 @@ pub fn describe(r: &Replay) -> String {
             "  the jitter was drawn about the image of a light in fog: the path's value times {:?}{}",
             r.jitter_weight,
             if r.jitter_weight == 0.0 {
-                " (the draw left the pixel: no path traced)"
+                " (the point is the light's image itself, where the density is infinite: no path traced)"
             } else {
                 ""
             }

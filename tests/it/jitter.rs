@@ -14,19 +14,8 @@ use crate::common;
 /// variance), max_depth 1 (the camera ray's in-scattering, where the light's image is
 /// singular), `jitter` and `spp` set.
 fn three_lights(jitter: &str, spp: u32, seed: u64) -> verity::Scene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bench/three_lights_fog.toml");
-    let mut desc = verity::SceneDesc::load(&path).unwrap();
-    desc.render.width = 48;
-    desc.render.height = 32;
+    let mut desc = common::example("bench/three_lights_fog", "independent", (48, 32), spp, seed);
     desc.render.max_depth = 1;
-    desc.render.spp = spp;
-    desc.render.seed = seed;
-    desc.render.sampler = pick(
-        "sampler",
-        "independent",
-        verity::scene::desc::SAMPLER_CHOICES,
-    )
-    .unwrap();
     desc.render.jitter = pick("jitter", jitter, JITTER_CHOICES).unwrap();
     verity::Scene::build(&desc).unwrap()
 }
@@ -166,14 +155,7 @@ fn the_key_and_the_flag_are_read_and_wrong_words_refused() {
     .unwrap()
     .replace("seed = 3", "seed = 3\njitter = \"uniform\"");
     std::fs::write(dir.path().join("a.toml"), &scene).unwrap();
-    let v = |args: &[&str]| {
-        let out = common::cli::verity_in(dir.path(), args);
-        (
-            out.status.code(),
-            String::from_utf8_lossy(&out.stdout).into_owned()
-                + &String::from_utf8_lossy(&out.stderr),
-        )
-    };
+    let v = |args: &[&str]| common::cli::code_and_text(dir.path(), args);
     let (code, text) = v(&["render", "a.toml", "--spp", "1", "-v", "-o", "x"]);
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("pixel jitter: uniform\n"), "{text}");

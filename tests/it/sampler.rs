@@ -9,16 +9,7 @@ use crate::common;
 
 /// `scenes/NAME.toml` at a small size with `sampler`, `spp` and `seed` set.
 fn scene_file(name: &str, sampler: &str, spp: u32, seed: u64) -> verity::Scene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
-    let mut desc = verity::SceneDesc::load(&path).unwrap();
-    desc.render.width = 40;
-    desc.render.height = 30;
-    desc.render.spp = spp;
-    desc.render.seed = seed;
-    desc.render.sampler =
-        verity::scene::desc::pick("sampler", sampler, verity::scene::desc::SAMPLER_CHOICES)
-            .unwrap();
-    verity::Scene::build(&desc).unwrap()
+    verity::Scene::build(&common::example(name, sampler, (40, 30), spp, seed)).unwrap()
 }
 
 #[test]

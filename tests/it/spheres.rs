@@ -10,8 +10,6 @@
 //!   what "on", "off", `direction_sampling = "bsdf"` and max_depth 1 do, what `render -v`
 //!   says, and the key and the flag.
 
-use std::path::Path;
-
 use crate::common;
 
 use verity::plan::Plan;
@@ -20,18 +18,7 @@ use verity::scene::desc::{LIT_SPHERE_SAMPLING_CHOICES, pick};
 /// `scenes/NAME.toml` at 40x30 with independent numbers (honest variances), `spp`, `seed`
 /// and `lit_sphere_sampling` set.
 fn scene_file(name: &str, mode: &str, spp: u32, seed: u64) -> verity::Scene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
-    let mut desc = verity::SceneDesc::load(&path).unwrap();
-    desc.render.width = 40;
-    desc.render.height = 30;
-    desc.render.spp = spp;
-    desc.render.seed = seed;
-    desc.render.sampler = pick(
-        "sampler",
-        "independent",
-        verity::scene::desc::SAMPLER_CHOICES,
-    )
-    .unwrap();
+    let mut desc = common::example(name, "independent", (40, 30), spp, seed);
     desc.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
     verity::Scene::build(&desc).unwrap()
 }
@@ -92,11 +79,14 @@ albedo = 0.9
 g = 0.0
 "#;
 
-fn ball_in_fog(mode: &str, seed: u64) -> verity::render::RenderResult {
-    let mut d = common::desc(BALL_IN_FOG);
+/// A scene from TOML text with `lit_sphere_sampling` and the seed set, and its render.
+fn render_text(text: &str, mode: &str, seed: u64) -> (verity::Scene, verity::render::RenderResult) {
+    let mut d = common::desc(text);
     d.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
     d.render.seed = seed;
-    common::run(&verity::Scene::build(&d).unwrap(), None)
+    let scene = verity::Scene::build(&d).unwrap();
+    let r = common::run(&scene, None);
+    (scene, r)
 }
 
 #[test]
@@ -106,15 +96,14 @@ fn the_cones_take_variance_from_what_the_lit_ball_lights() {
     // (measured 1.45x; 1.2x asserted). Without the cones the film's own estimate misses
     // part of the tail (pixels none of whose samples found the ball), so the true ratio is
     // larger. The two images agree, block by block.
-    let (on, off) = (ball_in_fog("on", 31), ball_in_fog("off", 32));
-    let sum = |r: &verity::render::RenderResult| {
-        r.film
-            .pixels
-            .iter()
-            .map(|p| p.var_of_mean().iter().sum::<f64>())
-            .sum::<f64>()
-    };
-    let (v_on, v_off) = (sum(&on), sum(&off));
+    let ((_, on), (_, off)) = (
+        render_text(BALL_IN_FOG, "on", 31),
+        render_text(BALL_IN_FOG, "off", 32),
+    );
+    let (v_on, v_off) = (
+        common::summed_variance(&on, |_| true),
+        common::summed_variance(&off, |_| true),
+    );
     assert!(
         v_on * 1.2 < v_off,
         "variance {v_on} with the cones, {v_off} without"
@@ -199,16 +188,8 @@ fn an_emitting_sphere_is_aimed_at_without_lights() {
     // ball's edges). Without them the floor's summed variance is higher: measured 4.8x,
     // 3x asserted (many floor pixels never found the ball in 256 samples, so that side's
     // own estimate understates it).
-    let run = |mode: &str, seed: u64| {
-        let mut d = common::desc(GLOW);
-        d.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
-        d.render.seed = seed;
-        let scene = verity::Scene::build(&d).unwrap();
-        let r = common::run(&scene, None);
-        (scene, r)
-    };
-    let (scene, on) = run("auto", 41);
-    let (_, off) = run("off", 42);
+    let (scene, on) = render_text(GLOW, "auto", 41);
+    let (_, off) = render_text(GLOW, "off", 42);
     let expected: Vec<([f64; 3], f64)> = (0..24 * 16)
         .map(|i| {
             common::footprint(16, i % 24, i / 24, |fx, fy| {
@@ -221,16 +202,12 @@ fn an_emitting_sphere_is_aimed_at_without_lights() {
         max_z < 5.0 && mean_z.abs() < 0.2,
         "max z {max_z}, mean z {mean_z} over {n}"
     );
-    let floor = |r: &verity::render::RenderResult| {
-        r.film
-            .pixels
-            .iter()
-            .zip(&expected)
-            .filter(|(_, (e, _))| e[0] < 1.0)
-            .map(|(p, _)| p.var_of_mean().iter().sum::<f64>())
-            .sum::<f64>()
-    };
-    let (v_on, v_off) = (floor(&on), floor(&off));
+    // The floor: pixels that do not see the ball itself.
+    let floor = |i: usize| expected[i].0[0] < 1.0;
+    let (v_on, v_off) = (
+        common::summed_variance(&on, floor),
+        common::summed_variance(&off, floor),
+    );
     assert!(
         v_on * 3.0 < v_off,
         "variance {v_on} with the cones, {v_off} without"
@@ -344,14 +321,7 @@ fn the_key_and_the_flag_are_read_and_wrong_words_refused() {
         "max_depth = 3\nlit_sphere_sampling = \"off\"",
     );
     std::fs::write(dir.path().join("a.toml"), &text).unwrap();
-    let v = |args: &[&str]| {
-        let out = common::cli::verity_in(dir.path(), args);
-        (
-            out.status.code(),
-            String::from_utf8_lossy(&out.stdout).into_owned()
-                + &String::from_utf8_lossy(&out.stderr),
-        )
-    };
+    let v = |args: &[&str]| common::cli::code_and_text(dir.path(), args);
     let (code, out) = v(&["render", "a.toml", "--spp", "2", "-v", "-o", "x"]);
     assert_eq!(code, Some(0), "{out}");
     assert!(!out.contains("bright sphere"), "{out}");

@@ -18,6 +18,16 @@ pub fn verity_in(dir: &Path, args: &[&str]) -> Output {
     out
 }
 
+/// Runs `verity ARGS` in `dir` (asserting that it did not panic): its exit code and its
+/// stdout followed by its stderr.
+pub fn code_and_text(dir: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let out = verity_in(dir, args);
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
+    )
+}
+
 /// Runs `verity ARGS` in `dir`, asserting that it succeeded; returns its stdout.
 pub fn ok(dir: &Path, args: &[&str]) -> String {
     let out = verity_in(dir, args);

@@ -28,6 +28,33 @@ pub fn scene(text: &str) -> Scene {
     scene_in(text, Path::new("."))
 }
 
+/// The description of the project's `scenes/NAME.toml`, with `sampler` set (by its word)
+/// and the size, spp and seed a test asks for.
+pub fn example(name: &str, sampler: &str, (w, h): (u32, u32), spp: u32, seed: u64) -> SceneDesc {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
+    let mut desc = SceneDesc::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    desc.render.width = w;
+    desc.render.height = h;
+    desc.render.spp = spp;
+    desc.render.seed = seed;
+    desc.render.sampler =
+        verity::scene::desc::pick("sampler", sampler, verity::scene::desc::SAMPLER_CHOICES)
+            .unwrap();
+    desc
+}
+
+/// The summed variance of the pixel means (all channels) over the pixels `keep` admits
+/// (by index).
+pub fn summed_variance(r: &RenderResult, keep: impl Fn(usize) -> bool) -> f64 {
+    r.film
+        .pixels
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| keep(*i))
+        .map(|(_, p)| p.var_of_mean().iter().sum::<f64>())
+        .sum()
+}
+
 /// The message of the error that reading or building the scene text gives (OBJ and texture
 /// paths relative to `dir`); panics if the scene is accepted.
 pub fn scene_error_in(text: &str, dir: &Path) -> String {
