@@ -153,6 +153,24 @@ pub fn clip_to_cone(
     let qa = da * da - c2 * d.length_squared();
     let qb = da * wa - c2 * d.dot(w);
     let qc = wa * wa - c2 * w.length_squared();
+    if cos_half > 0.0
+        && qa != 0.0
+        && let Some(part) = convex_part(t0, t1, (qa, qb, qc), da, inside)
+    {
+        return part;
+    }
+    any_part(t0, t1, (qa, qb, qc), (da, wa), inside)
+}
+
+/// [`clip_to_cone`] for any cone: the cuts (the roots of f and of v . axis) inside the
+/// interval, sorted, and one point of each piece between them tested.
+fn any_part(
+    t0: f64,
+    t1: f64,
+    (qa, qb, qc): (f64, f64, f64),
+    (da, wa): (f64, f64),
+    inside: impl Fn(f64) -> bool,
+) -> Option<(f64, f64)> {
     let mut cuts = [f64::NAN; 3];
     if qa == 0.0 {
         if qb != 0.0 {
@@ -203,6 +221,52 @@ pub fn clip_to_cone(
         }
     }
     hull
+}
+
+/// [`clip_to_cone`] for a cone narrower than a half-space (`cos_half > 0`), from the roots
+/// of f(t) = qa t^2 + 2 qb t + qc (qa != 0) alone, without sorting the cuts or testing a
+/// point of each piece: the cone's inside is then the part of the line where f >= 0 in the
+/// forward nappe (v . axis >= 0), one interval. Where the line's direction lies inside the
+/// cone's angle (qa > 0) f >= 0 outside the roots, and the forward nappe holds the far side
+/// for `da` = d . axis > 0, the near side otherwise (f < 0 where v . axis = 0, so the roots
+/// are real). Where it lies outside (qa < 0) f >= 0 between them, in one nappe, which the
+/// inside test at the midpoint tells (the test itself, not the sign of v . axis: about the
+/// apex the roots are a double root's, off by the square root of epsilon, and only the
+/// test tells a sliver of rounding from the cone). Some(None): empty. None: rounding left a
+/// case for the general code (roots not real where they must be).
+#[inline]
+fn convex_part(
+    t0: f64,
+    t1: f64,
+    (qa, qb, qc): (f64, f64, f64),
+    da: f64,
+    inside: impl Fn(f64) -> bool,
+) -> Option<Option<(f64, f64)>> {
+    let disc = qb * qb - qa * qc;
+    if !(disc >= 0.0) {
+        // qa < 0: f < 0 everywhere, nothing inside; qa > 0: impossible but by rounding.
+        return (qa < 0.0).then_some(None);
+    }
+    let q = -(qb + disc.sqrt().copysign(qb));
+    if q == 0.0 {
+        return None;
+    }
+    let (r0, r1) = (q / qa, qc / q);
+    let (lo, hi) = if r0 <= r1 { (r0, r1) } else { (r1, r0) };
+    let (a, b) = if qa > 0.0 {
+        if da > 0.0 {
+            (hi, f64::INFINITY)
+        } else {
+            (f64::NEG_INFINITY, lo)
+        }
+    } else {
+        if !inside(0.5 * (lo + hi)) {
+            return Some(None);
+        }
+        (lo, hi)
+    };
+    let (a, b) = (a.max(t0), b.min(t1));
+    Some((b > a).then_some((a, b)))
 }
 
 #[cfg(test)]
@@ -361,6 +425,75 @@ mod tests {
         assert!(sample(DVec3::ZERO, DVec3::X, 0.0, f64::INFINITY, DVec3::Y, 0.5).is_none());
         assert!(sample(DVec3::ZERO, DVec3::X, 2.0, 2.0, DVec3::Y, 0.5).is_none());
         assert!(sample(DVec3::ZERO, DVec3::ZERO, 0.0, 1.0, DVec3::Y, 0.5).is_none());
+    }
+
+    #[test]
+    fn the_convex_cones_roots_give_the_general_codes_part() {
+        // The same rays through narrow and wide convex cones, by the roots and by the
+        // sorted cuts: the same interval (ends within rounding), or none for both.
+        let mut rng = Rng::new(22);
+        let unit = |rng: &mut Rng| {
+            let z = 2.0 * rng.uniform() - 1.0;
+            let phi = std::f64::consts::TAU * rng.uniform();
+            let r = (1.0 - z * z).sqrt();
+            DVec3::new(r * phi.cos(), z, r * phi.sin())
+        };
+        let (mut fast, mut nonempty) = (0, 0);
+        for i in 0..100_000 {
+            let o = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0 - 3.0;
+            let apex = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 2.0 - 1.0;
+            let axis = unit(&mut rng);
+            // Some rays aimed at the apex, or along the axis.
+            let d = match i % 4 {
+                0 => (apex - o).normalize(),
+                1 => axis * (if rng.uniform() < 0.5 { 1.0 } else { -1.0 }),
+                _ => unit(&mut rng) * (0.5 + rng.uniform()),
+            };
+            let cos_half = [0.999, 0.9, 0.5, 0.05][i % 4 / 2 + (i / 4) % 3];
+            let (t0, t1) = if i % 5 == 0 {
+                (0.0, f64::INFINITY)
+            } else {
+                (rng.uniform(), 1.0 + 9.0 * rng.uniform())
+            };
+            let inside = |t: f64| {
+                let v = o + d * t - apex;
+                v.dot(axis) >= cos_half * v.length()
+            };
+            let w = o - apex;
+            let (da, wa) = (d.dot(axis), w.dot(axis));
+            let c2 = cos_half * cos_half;
+            let q = (
+                da * da - c2 * d.length_squared(),
+                da * wa - c2 * d.dot(w),
+                wa * wa - c2 * w.length_squared(),
+            );
+            let general = any_part(t0, t1, q, (da, wa), inside);
+            let Some(by_roots) = convex_part(t0, t1, q, da, inside) else {
+                continue;
+            };
+            fast += 1;
+            nonempty += usize::from(general.is_some());
+            // Rays through the apex meet it at a double root: ends agree to about the square
+            // root of epsilon there.
+            let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-6 * (1.0 + a.abs());
+            let agree = match (general, by_roots) {
+                (Some((a, b)), Some((c, e))) => close(a, c) && close(b, e),
+                (None, None) => true,
+                // A sliver at a tangent or about the apex (a double root, so rounding of order
+                // the square root of epsilon), within rounding of empty.
+                (Some((a, b)), None) | (None, Some((a, b))) => b - a <= 1e-6 * (1.0 + a.abs()),
+            };
+            assert!(
+                agree,
+                "o={o} d={d} apex={apex} axis={axis} cos={cos_half} [{t0}, {t1}]: general {general:?}, roots {by_roots:?}"
+            );
+        }
+        // Rays aimed at the apex inside the cone's angle have a double root there, which
+        // rounding can make complex: the general code takes those.
+        assert!(
+            fast > 97_000 && nonempty > 20_000,
+            "{fast} by roots, {nonempty} not empty"
+        );
     }
 
     #[test]
