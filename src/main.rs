@@ -69,7 +69,7 @@ struct BenchArgs {
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, medium_split,
-    /// emitter_equiangular, sampler, jitter, lit_sphere_sampling, march_step); repeat for more. Default: a set per scene.
+    /// emitter_equiangular, sampler, jitter, lit_sphere_sampling, shadow_roulette, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.
@@ -159,6 +159,12 @@ struct RenderArgs {
     /// ray_march, ratio_tracking, delta_tracking.
     #[arg(long, value_name = "NAME")]
     transmittance: Option<String>,
+    /// The shadow rays' Russian roulette (overrides [render] shadow_roulette): a light
+    /// sample whose contribution, unoccluded, is below this fraction of the largest its
+    /// sample has added is traced with probability in proportion; 0 traces every one;
+    /// auto (0.05 where a medium scatters, 0 elsewhere).
+    #[arg(long, value_name = "FRACTION")]
+    shadow_roulette: Option<String>,
     /// Ray-marching step in metres (overrides [render] march_step).
     #[arg(long, value_name = "METRES")]
     march_step: Option<f64>,
@@ -276,7 +282,7 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
         DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
         LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
         MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
-        pick,
+        pick, shadow_roulette_word,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -322,6 +328,10 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
         desc.render.lit_sphere_sampling =
             pick("--lit-sphere-sampling", x, LIT_SPHERE_SAMPLING_CHOICES)
                 .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(x) = &a.shadow_roulette {
+        desc.render.shadow_roulette =
+            shadow_roulette_word(x).map_err(|e| anyhow::anyhow!("--shadow-roulette: {e}"))?;
     }
     if let Some(step) = a.march_step {
         if !(step > 0.0 && step.is_finite()) {

@@ -15,7 +15,7 @@ use crate::scene::Scene;
 use crate::scene::desc::{
     DirectionSamplingChoice, EmitterEquiangularChoice, GuidingChoice, JitterChoice,
     LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice,
-    MediumSplitChoice, TransmittanceChoice,
+    MediumSplitChoice, SHADOW_ROULETTE, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -105,6 +105,10 @@ pub struct Plan {
     /// The samples per pixel of the guide's training before the render (`guiding`;
     /// integrator::guide), or None: no guide.
     pub guide_training: Option<u32>,
+    /// The shadow rays' Russian roulette (`shadow_roulette`; integrator::path): the
+    /// fraction of a sample's largest contribution below which a light sample's shadow ray
+    /// is traced with probability in proportion; 0: every one traced.
+    pub shadow_roulette: f32,
     /// How each sample's numbers are drawn (`sampler`; read by render::camera_sample from
     /// the scene, recorded here for `render -v`).
     pub sampler: Sampler,
@@ -257,6 +261,13 @@ impl Plan {
             emitters,
             emitter_equiangular,
             sampler: r.sampler(),
+            shadow_roulette: r.shadow_roulette.unwrap_or(
+                if medium.as_ref().is_some_and(|m| m.scatters) {
+                    SHADOW_ROULETTE
+                } else {
+                    0.0
+                },
+            ) as f32,
             notes,
         }
     }
@@ -761,6 +772,15 @@ impl fmt::Display for Plan {
                 f,
                 "  guiding: directions learnt from {spp} spp before the render"
             )?;
+        }
+        if self.shadow_roulette > 0.0 {
+            writeln!(
+                f,
+                "  shadow rays: Russian roulette where a light sample would add less than {} of the largest contribution its sample has added",
+                self.shadow_roulette
+            )?;
+        } else {
+            writeln!(f, "  shadow rays: every one traced (no Russian roulette)")?;
         }
         match self.sampler {
             Sampler::Sobol => writeln!(

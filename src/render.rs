@@ -472,7 +472,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?} jitter={}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?} jitter={} shadow_roulette={}",
         r.width,
         r.height,
         r.spp,
@@ -496,6 +496,11 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
             "uniform"
         } else {
             "lights"
+        },
+        // Resolved: "auto" and its value are the same numbers.
+        match r.integrator {
+            IntegratorKind::Path => Plan::of(scene).shadow_roulette,
+            IntegratorKind::Raster => 0.0,
         }
     ) + &raster
 }

@@ -9,7 +9,7 @@ use crate::scene::desc::{
     DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
     LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
     MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES,
-    TRANSMITTANCE_CHOICES,
+    TRANSMITTANCE_CHOICES, shadow_roulette_word,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -92,6 +92,10 @@ impl BenchConfig {
                 "lit_sphere_sampling" => {
                     r.lit_sphere_sampling = pick(k, v, LIT_SPHERE_SAMPLING_CHOICES)?
                 }
+                "shadow_roulette" => {
+                    r.shadow_roulette =
+                        shadow_roulette_word(v).map_err(|e| anyhow!("shadow_roulette = {e}"))?
+                }
                 "march_step" => {
                     let step: f64 = v
                         .parse()
@@ -102,7 +106,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, sampler, jitter, lit_sphere_sampling or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, sampler, jitter, lit_sphere_sampling, shadow_roulette or march_step"
                 ),
             }
         }

@@ -615,6 +615,9 @@ struct Path<'a, 'r> {
     /// continuation's weight).
     records: Option<&'r mut Vec<Record>>,
     open: Vec<(Vec3, Vec3, f64, Vec3, Vec3)>,
+    /// The largest contribution (its largest channel) a light's sample has added to this
+    /// sample so far: the scale of the shadow rays' Russian roulette.
+    added_max: f32,
     /// The product of the split's weights in beta (T or 1 - T; 1 without a split):
     /// Russian roulette divides it out, so that it does not undo the split.
     split_w: f32,
@@ -703,6 +706,7 @@ impl<'a, 'r> Path<'a, 'r> {
             guide_cdf: None,
             records: None,
             open: Vec::new(),
+            added_max: 0.0,
             split_w: 1.0,
         }
     }
@@ -717,6 +721,36 @@ impl<'a, 'r> Path<'a, 'r> {
                 beta: self.beta,
             });
         }
+    }
+
+    /// Russian roulette on a light sample's shadow ray, whose contribution if unoccluded
+    /// would be `unoccluded` (its largest channel): below `shadow_roulette` times the
+    /// largest contribution already added to this sample, the ray is traced with
+    /// probability unoccluded / that and its contribution divided by it. The weight to
+    /// apply, or None: the ray is not traced (the sample adds nothing). Unbiased; the
+    /// variance it adds to the sample is at most `shadow_roulette` times its largest
+    /// contribution times the skipped one, and a traced ray adds at most that fraction of
+    /// the largest contribution (no spikes).
+    #[inline(always)]
+    fn shadow_roulette(&mut self, unoccluded: f32) -> Option<f32> {
+        let scale = self.plan.shadow_roulette * self.added_max;
+        if !(unoccluded < scale) {
+            return Some(1.0);
+        }
+        let p = unoccluded / scale;
+        if self.rng.f32() < p {
+            Some(1.0 / p)
+        } else {
+            self.note(|| format!("shadow ray not traced (Russian roulette, p {p})"));
+            None
+        }
+    }
+
+    /// Adds a light's contribution to the sample (and to the roulette's scale).
+    #[inline(always)]
+    fn add_light(&mut self, add: Vec3) {
+        self.l += add;
+        self.added_max = self.added_max.max(add.max_element());
     }
 
     /// Follows the path to its end: segment after segment, each through the medium to a
@@ -967,11 +1001,15 @@ impl<'a, 'r> Path<'a, 'r> {
             if f.max_element() <= 0.0 || tr_cam.is_black() {
                 continue;
             }
+            let unoccluded = (self.beta * ls.li * (f * tr_cam.value()).as_vec3()).max_element();
+            let Some(rr) = self.shadow_roulette(unoccluded) else {
+                continue;
+            };
             let tr_light =
                 shadow_medium_atten(self.scene, &vol, (p, sigma_t), &ls, self.rng, self.c);
             let tr = tr_cam.then(tr_light).value();
-            let add = self.beta * ls.li * (f * tr).as_vec3();
-            self.l += add;
+            let add = self.beta * ls.li * (f * tr).as_vec3() * rr;
+            self.add_light(add);
             self.note(|| {
                 format!(
                     "light {li} ({}) in-scattered at t={t} (equiangular, weight {w}): + {add}",
@@ -1137,9 +1175,13 @@ impl<'a, 'r> Path<'a, 'r> {
             if contrib.max_element() <= 0.0 {
                 continue;
             }
+            let Some(rr) = self.shadow_roulette(contrib.max_element()) else {
+                continue;
+            };
+            let contrib = contrib * rr;
             let tr =
                 shadow_medium_atten(self.scene, &vol, (p, sigma_p), &ls, self.rng, self.c).value();
-            self.l += contrib * tr as f32;
+            self.add_light(contrib * tr as f32);
             self.note(|| {
                 format!(
                     "light {li} ({}) at the collision (free flight, weight {w}): + {}",
@@ -1802,6 +1844,10 @@ impl<'a, 'r> Path<'a, 'r> {
             if contrib.max_element() <= 0.0 {
                 continue;
             }
+            let Some(rr) = self.shadow_roulette(contrib.max_element()) else {
+                continue;
+            };
+            let contrib = contrib * rr;
             self.c.shadow += 1;
             if sp.sees_light(self.scene, &ls) {
                 let tr = match &self.vol {
@@ -1817,7 +1863,7 @@ impl<'a, 'r> Path<'a, 'r> {
                     }
                     None => 1.0,
                 };
-                self.l += contrib * tr;
+                self.add_light(contrib * tr);
                 self.note(|| format!("light {li} ({}): + {}", light.kind_name(), contrib * tr));
             } else {
                 self.note(|| format!("light {li} ({}): occluded", light.kind_name()));

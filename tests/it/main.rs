@@ -21,6 +21,7 @@ mod pbr;
 mod properties;
 mod raster;
 mod reference;
+mod roulette;
 mod sampler;
 mod shards;
 mod spheres;

@@ -47,7 +47,8 @@ pub use render::{
     JitterChoice, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
     LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice, MEDIUM_SAMPLING_CHOICES,
     MEDIUM_SPLIT_CHOICES, MediumSamplingChoice, MediumSplitChoice, RenderDesc, SAMPLER_CHOICES,
-    SamplerChoice, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick,
+    SHADOW_ROULETTE, SamplerChoice, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick,
+    shadow_roulette_ok, shadow_roulette_word,
 };
 
 /// The whole scene file, validated value by value.

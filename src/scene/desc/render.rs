@@ -237,6 +237,11 @@ pub struct RenderDesc {
     pub sampler: SamplerChoice,
     pub jitter: JitterChoice,
     pub lit_sphere_sampling: LitSphereSamplingChoice,
+    /// The shadow rays' Russian roulette (integrator::path): a light sample whose
+    /// contribution, unoccluded, is below this fraction of the largest one its sample has
+    /// added is traced with probability in proportion; 0 traces every shadow ray. None:
+    /// "auto" ([`SHADOW_ROULETTE`] where a medium scatters, 0 elsewhere; crate::plan).
+    pub shadow_roulette: Option<f64>,
 }
 
 impl RenderDesc {
@@ -271,7 +276,33 @@ impl Default for RenderDesc {
             sampler: SamplerChoice::Auto,
             jitter: JitterChoice::Auto,
             lit_sphere_sampling: LitSphereSamplingChoice::Auto,
+            shadow_roulette: None,
         }
+    }
+}
+
+/// `shadow_roulette = "auto"` where a medium scatters. Measured (docs/PERFORMANCE.md, time
+/// to the same RMSE against none): 1.08x on spot.toml, 1.16x on the showcase, 1.05x on
+/// three_lights_fog; on surfaces alone (shadow rays there cost no transmittance) 0.98x, so
+/// "auto" leaves it off without a scattering medium. 0.2 and 0.5 lost on three_lights_fog.
+pub const SHADOW_ROULETTE: f64 = 0.05;
+
+/// Whether x is a valid `shadow_roulette`: a fraction in [0, 1).
+pub fn shadow_roulette_ok(x: f64) -> bool {
+    (0.0..1.0).contains(&x)
+}
+
+/// A `shadow_roulette` written as a word (a flag's, a bench configuration's): "auto"
+/// (None) or a fraction in [0, 1).
+pub fn shadow_roulette_word(v: &str) -> Result<Option<f64>, String> {
+    if v == "auto" {
+        return Ok(None);
+    }
+    match v.parse::<f64>() {
+        Ok(x) if shadow_roulette_ok(x) => Ok(Some(x)),
+        _ => Err(format!(
+            "{v:?}: expected \"auto\" or a fraction in [0, 1) (0: every shadow ray traced)"
+        )),
     }
 }
 
@@ -294,6 +325,7 @@ const RENDER_KEYS: &[&str] = &[
     "sampler",
     "jitter",
     "lit_sphere_sampling",
+    "shadow_roulette",
 ];
 
 pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
@@ -344,6 +376,24 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             d.lit_sphere_sampling,
             LIT_SPHERE_SAMPLING_CHOICES,
         )?,
+        shadow_roulette: if t.is_string("shadow_roulette") {
+            t.choice("shadow_roulette", None, &[("auto", None)])?
+        } else {
+            match t.number("shadow_roulette")? {
+                None => d.shadow_roulette,
+                Some(x) if shadow_roulette_ok(x.value) => Some(x.value),
+                Some(x) => {
+                    return Err(t.src().error(
+                        x.offset,
+                        format!(
+                            "key `shadow_roulette` in {}: {} is out of range: expected a fraction in [0, 1) (0: every shadow ray traced) or \"auto\"",
+                            t.context(),
+                            x.value
+                        ),
+                    ));
+                }
+            }
+        },
     };
     t.finish(RENDER_KEYS)?;
     Ok(r)
