@@ -282,9 +282,10 @@ impl Default for RenderDesc {
 }
 
 /// `shadow_roulette = "auto"` where a medium scatters. Measured (docs/PERFORMANCE.md, time
-/// to the same RMSE against none): 1.08x on spot.toml, 1.16x on the showcase, 1.05x on
-/// three_lights_fog; on surfaces alone (shadow rays there cost no transmittance) 0.98x, so
-/// "auto" leaves it off without a scattering medium. 0.2 and 0.5 lost on three_lights_fog.
+/// to the same RMSE against none, two runs): 1.08x and 1.07x on spot.toml, 1.16x and 1.13x
+/// on the showcase, 1.05x and 0.98x on three_lights_fog; on surfaces alone (shadow rays
+/// there cost no transmittance) 0.98x, so "auto" leaves it off without a scattering medium.
+/// 0.1, 0.2 and 0.5 lost on three_lights_fog.
 pub const SHADOW_ROULETTE: f64 = 0.05;
 
 /// Whether x is a valid `shadow_roulette`: a fraction in [0, 1).
