@@ -657,6 +657,17 @@ struct Deferred {
     ns: Option<Vec3>,
 }
 
+/// The probability with which the shadow rays' roulette traces a light sample of
+/// unoccluded contribution `unoccluded` under `scale` (`shadow_roulette` times the largest
+/// contribution added so far), or None: below the scale it does not play. In proportion,
+/// but never below the smallest normal f32, so that its inverse, the weight, stays finite
+/// (any probability in (0, 1] with its inverse as the weight is unbiased; a tiny
+/// contribution at a huge scale would otherwise give 1 / p = inf and 0 * inf = NaN).
+#[inline(always)]
+fn roulette_probability(unoccluded: f32, scale: f32) -> Option<f32> {
+    (unoccluded < scale).then(|| (unoccluded / scale).max(f32::MIN_POSITIVE))
+}
+
 /// A path's state at the far end of a split segment.
 #[derive(Clone, Copy)]
 struct Fork {
@@ -733,11 +744,10 @@ impl<'a, 'r> Path<'a, 'r> {
     /// the largest contribution (no spikes).
     #[inline(always)]
     fn shadow_roulette(&mut self, unoccluded: f32) -> Option<f32> {
-        let scale = self.plan.shadow_roulette * self.added_max;
-        if !(unoccluded < scale) {
+        let Some(p) = roulette_probability(unoccluded, self.plan.shadow_roulette * self.added_max)
+        else {
             return Some(1.0);
-        }
-        let p = unoccluded / scale;
+        };
         if self.rng.f32() < p {
             Some(1.0 / p)
         } else {
@@ -2140,5 +2150,34 @@ fn aim_sample(light: &Light, p: Vec3, aim: Vec3) -> Option<crate::light::LightSa
             })
         }
         other => other.sample(p, 0.0, LineSampling::Uniform),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::roulette_probability;
+
+    #[test]
+    fn the_roulettes_probability_is_proportional_below_the_scale_and_its_weight_finite() {
+        assert_eq!(roulette_probability(2.0, 1.0), None);
+        assert_eq!(roulette_probability(1.0, 1.0), None);
+        assert_eq!(roulette_probability(0.25, 1.0), Some(0.25));
+        assert_eq!(roulette_probability(1.0, 0.0), None);
+        assert_eq!(roulette_probability(f32::NAN, 1.0), None);
+        // A denormal contribution, a huge scale, a zero one: the weight stays finite, and
+        // a contribution times it at most about the scale.
+        for (c, scale) in [
+            (1e-45f32, 1.0f32),
+            (1e-30, 3e38),
+            (0.0, 1.0),
+            (1.0, f32::MAX),
+        ] {
+            let p = roulette_probability(c, scale).unwrap();
+            assert!(
+                p > 0.0 && p <= 1.0 && (1.0 / p).is_finite(),
+                "{c} {scale}: {p}"
+            );
+            assert!((c * (1.0 / p)).is_finite(), "{c} {scale}: {p}");
+        }
     }
 }
