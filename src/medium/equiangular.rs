@@ -432,22 +432,16 @@ mod tests {
         // The same rays through narrow and wide convex cones, by the roots and by the
         // sorted cuts: the same interval (ends within rounding), or none for both.
         let mut rng = Rng::new(22);
-        let unit = |rng: &mut Rng| {
-            let z = 2.0 * rng.uniform() - 1.0;
-            let phi = std::f64::consts::TAU * rng.uniform();
-            let r = (1.0 - z * z).sqrt();
-            DVec3::new(r * phi.cos(), z, r * phi.sin())
-        };
         let (mut fast, mut nonempty) = (0, 0);
         for i in 0..100_000 {
             let o = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0 - 3.0;
             let apex = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 2.0 - 1.0;
-            let axis = unit(&mut rng);
+            let axis = rng.unit_vector();
             // Some rays aimed at the apex, or along the axis.
             let d = match i % 4 {
                 0 => (apex - o).normalize(),
                 1 => axis * (if rng.uniform() < 0.5 { 1.0 } else { -1.0 }),
-                _ => unit(&mut rng) * (0.5 + rng.uniform()),
+                _ => rng.unit_vector() * (0.5 + rng.uniform()),
             };
             let cos_half = [0.999, 0.9, 0.5, 0.05][i % 4 / 2 + (i / 4) % 3];
             let (t0, t1) = if i % 5 == 0 {
@@ -499,18 +493,12 @@ mod tests {
     #[test]
     fn cone_clip_against_brute_force() {
         let mut rng = Rng::new(21);
-        let unit = |rng: &mut Rng| {
-            let z = 2.0 * rng.uniform() - 1.0;
-            let phi = std::f64::consts::TAU * rng.uniform();
-            let r = (1.0 - z * z).sqrt();
-            DVec3::new(r * phi.cos(), z, r * phi.sin())
-        };
         let (mut some, mut partial) = (0, 0);
         for _ in 0..400 {
             let o = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0 - 3.0;
-            let d = unit(&mut rng) * (0.5 + rng.uniform());
+            let d = rng.unit_vector() * (0.5 + rng.uniform());
             let apex = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 2.0 - 1.0;
-            let axis = unit(&mut rng);
+            let axis = rng.unit_vector();
             let cos_half = rng.uniform().max(0.05);
             let (t0, t1) = (0.0, 10.0);
             let clip = clip_to_cone(o, d, t0, t1, apex, axis, cos_half);

@@ -20,6 +20,14 @@ impl Rng {
         (z >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
+    /// A unit vector uniform on the sphere.
+    pub fn unit_vector(&mut self) -> glam::DVec3 {
+        let z = 2.0 * self.uniform() - 1.0;
+        let phi = std::f64::consts::TAU * self.uniform();
+        let r = (1.0 - z * z).sqrt();
+        glam::DVec3::new(r * phi.cos(), z, r * phi.sin())
+    }
+
     /// A closure drawing from this generator, the shape the medium code takes.
     pub fn closure(&mut self) -> impl FnMut() -> f64 + '_ {
         move || self.uniform()

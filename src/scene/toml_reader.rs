@@ -167,7 +167,8 @@ impl<'t, 'i> Table<'t, 'i> {
         self.table.contains_key(key)
     }
 
-    fn key_error(&self, key_offset: usize, key: &str, what: String) -> SceneError {
+    /// An error about `key` (at its offset), in this table's context.
+    pub fn key_error(&self, key_offset: usize, key: &str, what: String) -> SceneError {
         self.src.error(
             key_offset,
             format!("key `{key}` in {}: {what}", self.context),

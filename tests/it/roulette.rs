@@ -149,21 +149,16 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
     );
     let scene = path.to_str().unwrap();
     let v = |args: &[&str]| common::cli::code_and_text(dir.path(), args);
-    let (code, out) = v(&["render", scene, "--spp", "2", "-v", "-o", "a"]);
-    assert_eq!(code, Some(0), "{out}");
+    // A 2-spp render with -v and `flags`, which must succeed: its text.
+    let verbose = |scene: &str, flags: &[&str], out: &str| {
+        let args = [&["render", scene, "--spp", "2", "-v", "-o", out][..], flags].concat();
+        let (code, text) = v(&args);
+        assert_eq!(code, Some(0), "{args:?}: {text}");
+        text
+    };
+    let out = verbose(scene, &[], "a");
     assert!(out.contains("shadow rays: every one traced"), "{out}");
-    let (code, out) = v(&[
-        "render",
-        scene,
-        "--spp",
-        "2",
-        "-v",
-        "--shadow-roulette",
-        "0.3",
-        "-o",
-        "b",
-    ]);
-    assert_eq!(code, Some(0), "{out}");
+    let out = verbose(scene, &["--shadow-roulette", "0.3"], "b");
     assert!(out.contains("less than 0.3 of the largest"), "{out}");
     let (code, out) = v(&["render", scene, "--shadow-roulette", "1.5", "-o", "c"]);
     assert_ne!(code, Some(0), "{out}");
@@ -175,28 +170,32 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
         out.contains("shadow_roulette") && out.contains("[0, 1)") && out.contains(":2"),
         "{out}"
     );
+    common::cli::write_file(
+        dir.path(),
+        "word.toml",
+        "[render]\nshadow_roulette = \"often\"\n",
+    );
+    let (code, out) = v(&["render", "word.toml"]);
+    assert_ne!(code, Some(0), "{out}");
+    assert!(
+        out.contains("word.toml:2") && out.contains("\"auto\" or a fraction"),
+        "{out}"
+    );
     // "auto": on where a medium scatters, off elsewhere.
-    let (code, out) = v(&[
-        "render",
-        scene,
-        "--spp",
-        "2",
-        "-v",
-        "--shadow-roulette",
-        "auto",
-        "-o",
-        "d",
-    ]);
-    assert_eq!(code, Some(0), "{out}");
+    let out = verbose(scene, &["--shadow-roulette", "auto"], "d");
     assert!(out.contains("shadow rays: every one traced"), "{out}");
     common::cli::write_file(
         dir.path(),
         "fog.toml",
         &format!("{TWO_LIGHTS}\n[medium]\ndensity = 0.1\nalbedo = 0.5\n"),
     );
-    let (code, out) = v(&["render", "fog.toml", "--spp", "2", "-v", "-o", "e"]);
-    assert_eq!(code, Some(0), "{out}");
+    let out = verbose("fog.toml", &[], "e");
     assert!(out.contains("less than 0.05 of the largest"), "{out}");
     // Nothing was written by the refused renders.
-    assert!(!dir.path().join("c.exr").exists() && !dir.path().join("bad.exr").exists());
+    for name in ["c", "bad", "word"] {
+        assert!(
+            !dir.path().join(format!("{name}.exr")).exists(),
+            "{name}.exr"
+        );
+    }
 }

@@ -288,6 +288,9 @@ impl Default for RenderDesc {
 /// 0.1, 0.2 and 0.5 lost on three_lights_fog.
 pub const SHADOW_ROULETTE: f64 = 0.05;
 
+/// What `shadow_roulette` takes, for messages.
+const SHADOW_ROULETTE_RANGE: &str = "\"auto\" or a fraction in [0, 1) (0: every shadow ray traced)";
+
 /// Whether x is a valid `shadow_roulette`: a fraction in [0, 1).
 pub fn shadow_roulette_ok(x: f64) -> bool {
     (0.0..1.0).contains(&x)
@@ -301,9 +304,7 @@ pub fn shadow_roulette_word(v: &str) -> Result<Option<f64>, String> {
     }
     match v.parse::<f64>() {
         Ok(x) if shadow_roulette_ok(x) => Ok(Some(x)),
-        _ => Err(format!(
-            "{v:?}: expected \"auto\" or a fraction in [0, 1) (0: every shadow ray traced)"
-        )),
+        _ => Err(format!("{v:?}: expected {SHADOW_ROULETTE_RANGE}")),
     }
 }
 
@@ -378,22 +379,25 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             LIT_SPHERE_SAMPLING_CHOICES,
         )?,
         shadow_roulette: if t.is_string("shadow_roulette") {
-            t.choice("shadow_roulette", None, &[("auto", None)])?
-        } else {
-            match t.number("shadow_roulette")? {
-                None => d.shadow_roulette,
-                Some(x) if shadow_roulette_ok(x.value) => Some(x.value),
-                Some(x) => {
-                    return Err(t.src().error(
-                        x.offset,
-                        format!(
-                            "key `shadow_roulette` in {}: {} is out of range: expected a fraction in [0, 1) (0: every shadow ray traced) or \"auto\"",
-                            t.context(),
-                            x.value
-                        ),
+            match t.string("shadow_roulette")? {
+                Some(word) if word.value != "auto" => {
+                    return Err(t.key_error(
+                        word.offset,
+                        "shadow_roulette",
+                        format!("{:?}: expected {SHADOW_ROULETTE_RANGE}", word.value),
                     ));
                 }
+                _ => None,
             }
+        } else if t.has("shadow_roulette") {
+            Some(t.number_in(
+                "shadow_roulette",
+                0.0,
+                shadow_roulette_ok,
+                SHADOW_ROULETTE_RANGE,
+            )?)
+        } else {
+            d.shadow_roulette
         },
     };
     t.finish(RENDER_KEYS)?;
