@@ -69,7 +69,7 @@ struct BenchArgs {
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, medium_split,
-    /// emitter_equiangular, sampler, jitter, lit_sphere_sampling, shadow_roulette, march_step); repeat for more. Default: a set per scene.
+    /// emitter_equiangular, equiangular_phase, sampler, jitter, lit_sphere_sampling, shadow_roulette, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.
@@ -195,6 +195,10 @@ struct RenderArgs {
     /// scattering medium (overrides [render] emitter_equiangular): auto, on, off.
     #[arg(long, value_name = "NAME")]
     emitter_equiangular: Option<String>,
+    /// Whether the equiangular samples' density includes the phase function (overrides
+    /// [render] equiangular_phase): auto (on where g != 0), on, off.
+    #[arg(long, value_name = "NAME")]
+    equiangular_phase: Option<String>,
     /// How the numbers of each sample are drawn (overrides [render] sampler): auto (=
     /// sobol), independent, sobol.
     #[arg(long, value_name = "NAME")]
@@ -279,10 +283,10 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 /// The estimator flags, which override the [render] keys of the same names.
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
-        DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
-        LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
-        MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
-        pick, shadow_roulette_word,
+        DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, EQUIANGULAR_PHASE_CHOICES,
+        GUIDING_CHOICES, JITTER_CHOICES, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES,
+        LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES,
+        SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick, shadow_roulette_word,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -317,6 +321,10 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
         desc.render.emitter_equiangular =
             pick("--emitter-equiangular", e, EMITTER_EQUIANGULAR_CHOICES)
                 .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(e) = &a.equiangular_phase {
+        desc.render.equiangular_phase = pick("--equiangular-phase", e, EQUIANGULAR_PHASE_CHOICES)
+            .map_err(anyhow::Error::msg)?;
     }
     if let Some(x) = &a.sampler {
         desc.render.sampler = pick("--sampler", x, SAMPLER_CHOICES).map_err(anyhow::Error::msg)?;

@@ -13,9 +13,9 @@ use crate::math::rng::{SOBOL_DIMENSIONS, SOBOL_SAMPLES, Sampler};
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, EmitterEquiangularChoice, GuidingChoice, JitterChoice,
-    LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice,
-    MediumSplitChoice, SHADOW_ROULETTE, TransmittanceChoice,
+    DirectionSamplingChoice, EmitterEquiangularChoice, EquiangularPhaseChoice, GuidingChoice,
+    JitterChoice, LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
+    MediumSamplingChoice, MediumSplitChoice, SHADOW_ROULETTE, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -60,6 +60,9 @@ pub struct MediumPlan {
     /// False when the albedo is 0: nothing scatters, so no collisions are sampled and no
     /// direct light is gathered in the medium; segments are only attenuated.
     pub scatters: bool,
+    /// The phase function's g in the equiangular samples' density (`equiangular_phase`;
+    /// medium::equiangular), 0 for plain equiangular sampling.
+    pub equiangular_g: f64,
 }
 
 /// How paths continue at scattering events when the mixture is on: the BSDF or phase
@@ -239,6 +242,12 @@ impl Plan {
                     split,
                     split_camera: split && closed,
                     scatters,
+                    equiangular_g: match r.equiangular_phase {
+                        EquiangularPhaseChoice::Off => 0.0,
+                        // Measured by `verity bench` (docs/PERFORMANCE.md, "Equiangular
+                        // samples times the phase function").
+                        EquiangularPhaseChoice::Auto | EquiangularPhaseChoice::On => m.g(),
+                    },
                 })
             }
         };
@@ -726,10 +735,17 @@ impl fmt::Display for Plan {
         match &self.medium {
             Some(m) => writeln!(
                 f,
-                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}, {}",
+                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}{}, {}",
                 m.transmittance,
                 m.free_flight,
                 m.sampling,
+                match (m.sampling, m.equiangular_g) {
+                    (DistanceSampling::FreeFlight, _) => String::new(),
+                    (_, g) if g == 0.0 => String::new(),
+                    (_, g) => format!(
+                        " (its density times the phase function's 1 / (1 + g^2 - 2 g mu), g {g})"
+                    ),
+                },
                 if m.split_camera {
                     "camera segment split into its collision and what lies beyond"
                 } else if m.split {

@@ -25,7 +25,7 @@ use crate::jitter::Jitter;
 use crate::math::rng::SampleRng;
 use crate::plan::{DirectionPlan, Plan};
 use crate::scene::Scene;
-use crate::scene::desc::{IntegratorKind, JitterChoice};
+use crate::scene::desc::{EquiangularPhaseChoice, IntegratorKind, JitterChoice};
 
 /// How to run a render.
 #[derive(Clone, Debug)]
@@ -472,7 +472,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} sampler={:?} jitter={} shadow_roulette={}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} sampler={:?} jitter={} shadow_roulette={}",
         r.width,
         r.height,
         r.spp,
@@ -489,6 +489,12 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.guiding,
         r.medium_split,
         r.emitter_equiangular,
+        // Resolved: "auto" and "on" take the same samples.
+        if r.equiangular_phase == EquiangularPhaseChoice::Off {
+            "off"
+        } else {
+            "on"
+        },
         // Resolved, so that "auto" and "sobol" shards (the same numbers) merge.
         r.sampler(),
         // Resolved: "auto" and "lights" draw the same jitter.

@@ -21,6 +21,7 @@
 //! | `guiding` | `auto`, `off`, `on` |
 //! | `medium_split` | `auto`, `camera`, `none` |
 //! | `emitter_equiangular` | `auto`, `on`, `off` |
+//! | `equiangular_phase` | `auto`, `on`, `off` |
 //! | `sampler` | `auto`, `independent`, `sobol` |
 //! | `march_step` | metres, > 0 |
 //!

@@ -133,6 +133,8 @@ struct EmitterSegment {
     d: DVec3,
     t0: f64,
     t1: f64,
+    /// The phase function's g in the technique's density (0: plain equiangular sampling).
+    g: f64,
 }
 
 /// A collision on an [`EmitterSegment`]: its distance and free flight's density there.
@@ -174,7 +176,7 @@ impl EmitterSegment {
     #[inline]
     fn pdf(&self, y: DVec3, n: DVec3, two_sided: bool, t: f64) -> f64 {
         match self.interval(y, n, two_sided) {
-            Some((t0, t1)) => equiangular::pdf(self.o, self.d, t0, t1, y, t),
+            Some((t0, t1)) => equiangular::pdf(self.o, self.d, t0, t1, y, self.g, t),
             None => 0.0,
         }
     }
@@ -984,7 +986,8 @@ impl<'a, 'r> Path<'a, 'r> {
             let u_aim = self.rng.f64();
             let u_t = self.rng.f64();
             let setup = eq_setup(light, o, d, t0, t1, u_aim);
-            let su = setup.and_then(|e| equiangular::Setup::new(o, d, e.t0, e.t1, e.aim));
+            let g = vol.plan.equiangular_g;
+            let su = setup.and_then(|e| equiangular::Setup::new(o, d, e.t0, e.t1, e.aim, g));
             self.eq.push(setup);
             self.eq_su.push(su);
             let Some(e) = setup else { continue };
@@ -1049,7 +1052,13 @@ impl<'a, 'r> Path<'a, 'r> {
         let Some((t0, t1)) = vol.m.clip(o, d, t_far) else {
             return;
         };
-        let seg = EmitterSegment { o, d, t0, t1 };
+        let seg = EmitterSegment {
+            o,
+            d,
+            t0,
+            t1,
+            g: vol.plan.equiangular_g,
+        };
         self.emitter_seg = Some(seg);
         let (u, uv, u_t) = (self.rng.f64(), self.rng.f32x2(), self.rng.f64());
         let Some(y) = self.scene.emitters.sample_point(u, uv) else {
@@ -1059,7 +1068,7 @@ impl<'a, 'r> Path<'a, 'r> {
         let Some((a, b)) = seg.interval(yd, n, y.two_sided) else {
             return;
         };
-        let Some((t, pdf_t)) = equiangular::sample(o, d, a, b, yd, u_t) else {
+        let Some((t, pdf_t)) = equiangular::sample(o, d, a, b, yd, seg.g, u_t) else {
             return;
         };
         let x = self.ray.o + self.ray.d * t as f32;
@@ -1171,7 +1180,8 @@ impl<'a, 'r> Path<'a, 'r> {
                 // otherwise.
                 let at_point = setup.and_then(|e| match e.line {
                     Some(toward) => {
-                        let su = equiangular::Setup::new(o, d, e.t0, e.t1, ls.p.as_dvec3())?;
+                        let g = vol.plan.equiangular_g;
+                        let su = equiangular::Setup::new(o, d, e.t0, e.t1, ls.p.as_dvec3(), g)?;
                         Some((toward.pdf(line_s(light, ls.p.as_dvec3())), su))
                     }
                     None => Some((e.aim_pdf, self.eq_su.get(k).copied().flatten()?)),

@@ -335,7 +335,7 @@ mod tests {
             for _ in 0..n {
                 let (s, p_s) = tr.sample(r.f64());
                 let y = a + (b - a) * (s / 2.0);
-                let (t, p_t) = equiangular::sample(o, d, t0, t1, y, r.f64()).unwrap();
+                let (t, p_t) = equiangular::sample(o, d, t0, t1, y, 0.0, r.f64()).unwrap();
                 let r2 = (o + d * t - y).length_squared();
                 let x = 1.0 / (r2 * p_s * p_t);
                 sum += x;

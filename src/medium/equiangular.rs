@@ -23,6 +23,32 @@
 //! non-zero everywhere on it, so no estimator divides by a zero or infinite pdf.
 //! [`sample`] and [`pdf`] apply the same floor, so they always agree.
 //!
+//! Times the phase function (`g != 0`, Henyey-Greenstein of that `g`): light scattered
+//! at `o + t d` towards the ray's origin carries `HG(mu) / r^2`, with `mu` the cosine
+//! between `d` and the direction to `c`, which is `-sin(theta)`. HG is proportional to
+//! `k^(-3/2)`, `k = 1 + g^2 + 2 g sin(theta)`, whose integral in `theta` is an elliptic
+//! one; `1 / k` has a closed form that inverts in closed form too. So the density in
+//! `theta` is `1 / (Z k)`, and in arc length
+//!
+//! `pdf(s) = D / (Z (a r^2 + b x r))`, `x = s - delta`, `r = sqrt(D^2 + x^2)`,
+//! `a = 1 + g^2`, `b = 2 g`, `c = 1 - g^2`, `Z = 2 (phi_b - phi_a) / c`,
+//!
+//! with `phi = atan((a tan(theta / 2) + b) / c)`. The weight `HG / pdf` then varies as
+//! `k^(-1/2)`, within a factor `(1 + |g|) / (1 - |g|)` along the segment, where plain
+//! equiangular sampling leaves the phase function's `((1 + |g|) / (1 - |g|))^3`: on a ray
+//! through the light the relative standard deviation of the weight is 0.21 instead of 0.66
+//! at `g = 0.3`, 0.32 instead of 1.20 at `g = 0.5`, 0.47 instead of 4.05 at `g = 0.9`.
+//! `phi` spans less than `pi / 2`, so `phi_b - phi_a` is one `atan` of the tangents'
+//! difference, and a sample is `tan(phi_a + u (phi_b - phi_a))` by the addition formula
+//! (one `tan`, as plain equiangular sampling takes), then `tan(theta / 2) = (c tan(phi) -
+//! b) / a` and `x = 2 D tan(theta / 2) / (1 - tan(theta / 2)^2)`. Where the segment spans
+//! less than [`PHASE_MIN_SPAN`] of angle seen from `c`, the phase function varies by less
+//! than `2 |g|` times that along it (the test is on its tangent, which saves the
+//! set-up's `atan2`), and the set-up is plain equiangular sampling (whose
+//! numerics are exact there); so it is where the ray passes within
+//! [`PHASE_MIN_DIST_REL`] of the point, relative to its distance from the segment's ends.
+//! [`Setup::new`] makes that choice once for the sample and the pdf alike.
+//!
 //! `t1` must be finite: clip an escaping ray first (to the medium's bounds or a
 //! spot light's cone with [`clip_to_cone`]), and cover the rest with another
 //! strategy (free flight, through MIS).
@@ -34,9 +60,18 @@ use crate::math::elementary::atan2;
 /// Relative distance below which the ray counts as passing through the point.
 const FLOOR_REL: f64 = 1e-9;
 
-/// The substitution of one (ray, interval, point): made once ([`Setup::new`]), it serves
-/// the sample and the pdf at every later point (one `atan2`, where [`sample`] and [`pdf`]
-/// each take one).
+/// Below this angle (radians) seen from the point, a segment's set-up leaves the phase
+/// function out (see the module's doc).
+pub const PHASE_MIN_SPAN: f64 = 1e-3;
+
+/// Closer than this to the point, relative to the segment's ends, a ray's set-up leaves the
+/// phase function out: there `tan(theta / 2)` is within that of -1 or 1 over nearly all the
+/// segment, and `1 - tan(theta / 2)^2` would lose its digits.
+pub const PHASE_MIN_DIST_REL: f64 = 1e-6;
+
+/// The substitution of one (ray, interval, point, phase function): made once
+/// ([`Setup::new`]), it serves the sample and the pdf at every later point (one `atan2`
+/// or `atan`, where [`sample`] and [`pdf`] each take one).
 #[derive(Clone, Copy, Debug)]
 pub struct Setup {
     /// |d|: arc length per unit t.
@@ -45,16 +80,19 @@ pub struct Setup {
     delta: f64,
     /// Distance from `c` to the ray, floored.
     dist: f64,
-    /// s0 - delta.
+    /// s0 - delta; with the phase function, tan(phi_a).
     a: f64,
-    /// theta_b - theta_a, in (0, pi).
+    /// theta_b - theta_a, in (0, pi); with the phase function, phi_b - phi_a, in
+    /// (0, pi / 2).
     span: f64,
+    /// The phase function's g; 0: plain equiangular sampling.
+    g: f64,
     /// The interval.
     t0: f64,
     t1: f64,
 }
 
-fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
+fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64) -> Option<Setup> {
     let speed = d.length();
     if !(speed > 0.0 && t0.is_finite() && t1.is_finite() && t1 > t0) {
         return None;
@@ -66,13 +104,39 @@ fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
     let b = t1 * speed - delta;
     let dist = oc.cross(dn).length().max(FLOOR_REL * a.abs().max(b.abs()));
     // theta_b - theta_a = atan2(D (b - a), D^2 + a b)
-    let span = atan2(dist * (t1 - t0) * speed, dist * dist + a * b);
-    (span > 0.0 && span.is_finite() && dist.is_finite()).then_some(Setup {
+    let (sin_part, cos_part) = (dist * (t1 - t0) * speed, dist * dist + a * b);
+    let near = dist <= PHASE_MIN_DIST_REL * a.abs().max(b.abs());
+    // tan(theta_b - theta_a) < PHASE_MIN_SPAN: the phase function would vary by less than
+    // 2 |g| times that (PHASE_MIN_SPAN is small, so it stands for its own atan).
+    let narrow = cos_part > 0.0 && sin_part < PHASE_MIN_SPAN * cos_part;
+    if g == 0.0 || narrow || near || !(g.abs() < 1.0) {
+        let span = atan2(sin_part, cos_part);
+        return (span > 0.0 && span.is_finite() && dist.is_finite()).then_some(Setup {
+            speed,
+            delta,
+            dist,
+            a,
+            span,
+            g: 0.0,
+            t0,
+            t1,
+        });
+    }
+    // tan(theta / 2) = x / (r + D) at both ends, then tan(phi) = (k_a u + k_b) / k_c.
+    let (ka, kb, kc) = (1.0 + g * g, 2.0 * g, 1.0 - g * g);
+    let half = |x: f64| x / ((dist * dist + x * x).sqrt() + dist);
+    let (ua, ub) = (half(a), half(b));
+    let (pa, pb) = (ka * ua + kb, ka * ub + kb);
+    // phi_b - phi_a = atan((B - A) / (1 + A B)), A = pa / kc, B = pb / kc; 1 + A B > 0
+    // since phi spans less than pi / 2.
+    let span_phi = (ka * kc * (ub - ua) / (kc * kc + pa * pb)).atan();
+    (span_phi > 0.0 && span_phi.is_finite() && dist.is_finite()).then_some(Setup {
         speed,
         delta,
         dist,
-        a,
-        span,
+        a: pa / kc,
+        span: span_phi,
+        g,
         t0,
         t1,
     })
@@ -81,14 +145,23 @@ fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
 impl Setup {
     /// The set-up of [`sample`] and [`pdf`] for these arguments, or `None` where
     /// [`sample`] gives `None`.
-    pub fn new(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3) -> Option<Setup> {
-        setup(o, d, t0, t1, c)
+    pub fn new(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64) -> Option<Setup> {
+        setup(o, d, t0, t1, c, g)
     }
 
     /// The density per unit t at ray parameter t (inside the interval).
+    #[inline]
     fn pdf_inside(&self, t: f64) -> f64 {
         let x = t * self.speed - self.delta;
-        self.speed * self.dist / (self.span * (self.dist * self.dist + x * x))
+        let r2 = self.dist * self.dist + x * x;
+        if self.g == 0.0 {
+            return self.speed * self.dist / (self.span * r2);
+        }
+        let g = self.g;
+        let (ka, kb, kc) = (1.0 + g * g, 2.0 * g, 1.0 - g * g);
+        // D / (Z r^2 k), Z = 2 span / c, k = a + b x / r
+        let k_r2 = ka * r2 + kb * x * r2.sqrt();
+        self.speed * self.dist * kc / (2.0 * self.span * k_r2)
     }
 
     /// [`sample`] with this set-up: the same bits.
@@ -96,8 +169,19 @@ impl Setup {
     pub fn sample(&self, u: f64) -> (f64, f64) {
         let tan_phi = (u * self.span).tan();
         let (dist, a) = (self.dist, self.a);
-        let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
-        let t = (self.t0 + s_rel / self.speed).clamp(self.t0, self.t1);
+        let t = if self.g == 0.0 {
+            let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
+            self.t0 + s_rel / self.speed
+        } else {
+            let g = self.g;
+            let (ka, kb, kc) = (1.0 + g * g, 2.0 * g, 1.0 - g * g);
+            // tan(phi_a + u span), then tan(theta / 2) and x = D tan(theta).
+            let tan_p = (a + tan_phi) / (1.0 - a * tan_phi);
+            let half = ((kc * tan_p - kb) / ka).clamp(-1.0, 1.0);
+            let x = 2.0 * dist * half / ((1.0 - half) * (1.0 + half));
+            (self.delta + x) / self.speed
+        };
+        let t = t.clamp(self.t0, self.t1);
         (t, self.pdf_inside(t))
     }
 
@@ -112,16 +196,25 @@ impl Setup {
     }
 }
 
-/// Samples `t` in `[t0, t1]` (finite) along `o + t d` with density proportional to `1 / |o + t d - c|^2`, from a
-/// uniform `u` in [0, 1): returns `(t, pdf)`, the pdf per unit `t`. `None` if the interval is empty or infinite or
-/// `d` is zero.
-pub fn sample(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, u: f64) -> Option<(f64, f64)> {
-    Some(setup(o, d, t0, t1, c)?.sample(u))
+/// Samples `t` in `[t0, t1]` (finite) along `o + t d` with density proportional to `1 / |o + t d - c|^2`, times
+/// `1 / (1 + g^2 - 2 g mu)` (`mu` the cosine between `d` and the direction to `c`; `g = 0`: plain equiangular
+/// sampling), from a uniform `u` in [0, 1): returns `(t, pdf)`, the pdf per unit `t`. `None` if the interval is empty
+/// or infinite or `d` is zero.
+pub fn sample(
+    o: DVec3,
+    d: DVec3,
+    t0: f64,
+    t1: f64,
+    c: DVec3,
+    g: f64,
+    u: f64,
+) -> Option<(f64, f64)> {
+    Some(setup(o, d, t0, t1, c, g)?.sample(u))
 }
 
 /// The density per unit `t` of [`sample`] at `t`; 0 outside `[t0, t1]` or where `sample` gives `None`.
-pub fn pdf(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, t: f64) -> f64 {
-    setup(o, d, t0, t1, c).map_or(0.0, |su| su.pdf(t))
+pub fn pdf(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64, t: f64) -> f64 {
+    setup(o, d, t0, t1, c, g).map_or(0.0, |su| su.pdf(t))
 }
 
 /// The part of `[t0, t1]` (`t0` finite, `t1` may be `+inf`) of `o + t d` inside the cone of apex `apex`, unit axis
@@ -345,86 +438,199 @@ mod tests {
         ]
     }
 
+    /// The phase functions' g the tests run with: 0 is plain equiangular sampling.
+    const GS: [f64; 6] = [0.0, 0.3, -0.5, 0.9, -0.97, 0.999];
+
     #[test]
     fn pdf_integrates_to_one_and_is_finite() {
-        for (what, o, d, t0, t1, c) in configs() {
-            let total = integrate(|t| pdf(o, d, t0, t1, c, t), t0, t1, 1e-13);
-            assert!((total - 1.0).abs() < 1e-10, "{what}: integral {total}");
-            for i in 0..=1000 {
-                let t = t0 + (t1 - t0) * i as f64 / 1000.0;
-                let p = pdf(o, d, t0, t1, c, t);
-                assert!(p.is_finite() && p > 0.0, "{what}: pdf({t}) = {p}");
+        for g in GS {
+            for (what, o, d, t0, t1, c) in configs() {
+                let total = integrate(|t| pdf(o, d, t0, t1, c, g, t), t0, t1, 1e-13);
+                assert!(
+                    (total - 1.0).abs() < 1e-10,
+                    "{what}, g {g}: integral {total}"
+                );
+                for i in 0..=1000 {
+                    let t = t0 + (t1 - t0) * i as f64 / 1000.0;
+                    let p = pdf(o, d, t0, t1, c, g, t);
+                    assert!(p.is_finite() && p > 0.0, "{what}, g {g}: pdf({t}) = {p}");
+                }
+                assert_eq!(pdf(o, d, t0, t1, c, g, t1 + 1.0), 0.0);
             }
-            assert_eq!(pdf(o, d, t0, t1, c, t1 + 1.0), 0.0);
+            // Exactly at the point the floored pdf is finite
+            let p = pdf(
+                DVec3::ZERO,
+                DVec3::X,
+                0.0,
+                4.0,
+                DVec3::new(1.5, 0.0, 0.0),
+                g,
+                1.5,
+            );
+            assert!(p.is_finite() && p > 0.0, "g {g}");
         }
-        // Exactly at the point the floored pdf is finite
-        let p = pdf(
-            DVec3::ZERO,
-            DVec3::X,
-            0.0,
-            4.0,
-            DVec3::new(1.5, 0.0, 0.0),
-            1.5,
-        );
-        assert!(p.is_finite() && p > 0.0);
+    }
+
+    #[test]
+    fn the_pdf_is_proportional_to_the_inverse_square_times_the_phase_kernel() {
+        // pdf(t) |p - c|^2 (1 + g^2 - 2 g mu) is one constant along the segment, mu the
+        // cosine between d and the direction from p = o + t d to c, by plain vector
+        // geometry; with the integral of 1 above this is the density. (Where the set-up
+        // left the phase function out, g counts as 0.)
+        for g in GS {
+            for (what, o, d, t0, t1, c) in configs() {
+                let su = setup(o, d, t0, t1, c, g).unwrap();
+                let g_used = su.g;
+                let plain = [
+                    "far segment",
+                    "through the point",
+                    "below the floor",
+                    "on the line, outside",
+                ];
+                if !plain.contains(&what) {
+                    assert_eq!(g_used, g, "{what}: the phase function left out");
+                }
+                let value = |t: f64| {
+                    let v = c - (o + d * t);
+                    let mu = v.normalize().dot(d.normalize());
+                    su.pdf(t) * v.length_squared() * (1.0 + g_used * g_used - 2.0 * g_used * mu)
+                };
+                let first = value(t0 + 1e-3 * (t1 - t0));
+                for i in 1..=200 {
+                    let t = t0 + (t1 - t0) * i as f64 / 200.0;
+                    let v = value(t);
+                    if what == "through the point" || what == "below the floor" {
+                        // The floor replaces D: proportional to 1 / (D_e^2 + x^2) instead.
+                        continue;
+                    }
+                    assert!(
+                        (v / first - 1.0).abs() < 1e-9,
+                        "{what}, g {g}: pdf r^2 k = {v} at t = {t}, {first} at the start"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
     fn histograms_match_pdf() {
         let n = 100_000;
         let bins = 40;
-        for (k, (what, o, d, t0, t1, c)) in configs().into_iter().enumerate() {
-            // Bin edges roughly equal in angle seen from c (textbook delta + D tan(theta)), so that the
-            // spikes of the near-point cases spread over many bins; the masses come from the pdf alone
-            let su = setup(o, d, t0, t1, c).unwrap();
-            let theta_a = (su.a / su.dist).atan();
-            let mut edges: Vec<f64> = (0..=bins)
-                .map(|i| {
-                    let theta = theta_a + su.span * i as f64 / bins as f64;
-                    ((su.delta + su.dist * theta.tan()) / su.speed).clamp(t0, t1)
-                })
-                .collect();
-            (edges[0], edges[bins]) = (t0, t1);
-            let mut rng = Rng::new(70 + k as u64);
-            let mut counts = vec![0.0; bins];
-            for _ in 0..n {
-                let (t, p) = sample(o, d, t0, t1, c, rng.uniform()).unwrap();
-                assert!(t >= t0 && t <= t1, "{what}: t={t}");
-                assert!(
-                    (p - pdf(o, d, t0, t1, c, t)).abs() <= 1e-12 * p,
-                    "{what}: returned pdf"
-                );
-                let bin = edges.partition_point(|&e| e <= t).clamp(1, bins) - 1;
-                counts[bin] += 1.0;
+        for (j, g) in GS.into_iter().enumerate() {
+            for (k, (what, o, d, t0, t1, c)) in configs().into_iter().enumerate() {
+                // Bin edges roughly equal in angle seen from c (textbook delta + D tan(theta)), so that the
+                // spikes of the near-point cases spread over many bins; the masses come from the pdf alone
+                let su = setup(o, d, t0, t1, c, 0.0).unwrap();
+                let theta_a = (su.a / su.dist).atan();
+                let mut edges: Vec<f64> = (0..=bins)
+                    .map(|i| {
+                        let theta = theta_a + su.span * i as f64 / bins as f64;
+                        ((su.delta + su.dist * theta.tan()) / su.speed).clamp(t0, t1)
+                    })
+                    .collect();
+                (edges[0], edges[bins]) = (t0, t1);
+                let mut rng = Rng::new(70 + k as u64 + 100 * j as u64);
+                let mut counts = vec![0.0; bins];
+                for _ in 0..n {
+                    let (t, p) = sample(o, d, t0, t1, c, g, rng.uniform()).unwrap();
+                    assert!(t >= t0 && t <= t1, "{what}, g {g}: t={t}");
+                    assert!(
+                        (p - pdf(o, d, t0, t1, c, g, t)).abs() <= 1e-12 * p,
+                        "{what}, g {g}: returned pdf"
+                    );
+                    let bin = edges.partition_point(|&e| e <= t).clamp(1, bins) - 1;
+                    counts[bin] += 1.0;
+                }
+                let expected: Vec<f64> = edges
+                    .windows(2)
+                    .map(|e| {
+                        n as f64 * integrate(|t| pdf(o, d, t0, t1, c, g, t), e[0], e[1], 1e-12)
+                    })
+                    .collect();
+                assert_chi_square(&counts, &expected, &format!("{what}, g {g}"));
             }
-            let expected: Vec<f64> = edges
-                .windows(2)
-                .map(|e| n as f64 * integrate(|t| pdf(o, d, t0, t1, c, t), e[0], e[1], 1e-12))
-                .collect();
-            assert_chi_square(&counts, &expected, what);
         }
     }
 
     #[test]
     fn samples_are_monotone_and_exact_at_ends() {
-        for (what, o, d, t0, t1, c) in configs() {
-            let (first, _) = sample(o, d, t0, t1, c, 0.0).unwrap();
-            assert_eq!(first, t0, "{what}");
-            let (last, _) = sample(o, d, t0, t1, c, 1.0 - 1e-16).unwrap();
-            assert!(
-                (last - t1).abs() <= 1e-5 * (t1 - t0),
-                "{what}: u -> 1 gives {last}"
-            );
-            let mut prev = t0;
-            for i in 1..2000 {
-                let (t, _) = sample(o, d, t0, t1, c, i as f64 / 2000.0).unwrap();
-                assert!(t >= prev, "{what}: not monotone at u={}", i as f64 / 2000.0);
-                prev = t;
+        for g in GS {
+            for (what, o, d, t0, t1, c) in configs() {
+                let (first, _) = sample(o, d, t0, t1, c, g, 0.0).unwrap();
+                if g == 0.0 {
+                    assert_eq!(first, t0, "{what}");
+                } else {
+                    assert!(
+                        (first - t0).abs() <= 1e-9 * (t1 - t0),
+                        "{what}, g {g}: {first}"
+                    );
+                }
+                let (last, _) = sample(o, d, t0, t1, c, g, 1.0 - 1e-16).unwrap();
+                assert!(
+                    (last - t1).abs() <= 1e-5 * (t1 - t0),
+                    "{what}, g {g}: u -> 1 gives {last}"
+                );
+                let mut prev = t0;
+                for i in 1..2000 {
+                    let (t, _) = sample(o, d, t0, t1, c, g, i as f64 / 2000.0).unwrap();
+                    assert!(
+                        t >= prev,
+                        "{what}, g {g}: not monotone at u={}",
+                        i as f64 / 2000.0
+                    );
+                    prev = t;
+                }
             }
+            assert!(sample(DVec3::ZERO, DVec3::X, 0.0, f64::INFINITY, DVec3::Y, g, 0.5).is_none());
+            assert!(sample(DVec3::ZERO, DVec3::X, 2.0, 2.0, DVec3::Y, g, 0.5).is_none());
+            assert!(sample(DVec3::ZERO, DVec3::ZERO, 0.0, 1.0, DVec3::Y, g, 0.5).is_none());
         }
-        assert!(sample(DVec3::ZERO, DVec3::X, 0.0, f64::INFINITY, DVec3::Y, 0.5).is_none());
-        assert!(sample(DVec3::ZERO, DVec3::X, 2.0, 2.0, DVec3::Y, 0.5).is_none());
-        assert!(sample(DVec3::ZERO, DVec3::ZERO, 0.0, 1.0, DVec3::Y, 0.5).is_none());
+    }
+
+    #[test]
+    fn the_phase_product_cuts_the_weights_spread_as_the_closed_form_says() {
+        // On a ray through a point light (seen from far on both sides), the weight
+        // HG(mu) / (r^2 pdf) of each technique by quadrature, against the module doc's
+        // figures: relative standard deviations 0.66 -> 0.21 (g 0.3), 1.20 -> 0.32 (0.5).
+        let (o, d, c) = (
+            DVec3::new(-1e3, 0.0, 0.0),
+            DVec3::X,
+            DVec3::new(0.0, 1e-2, 0.0),
+        );
+        let (t0, t1) = (0.0, 2e3);
+        for (g, plain_sd, product_sd) in [(0.3, 0.66, 0.21), (0.5, 1.20, 0.32)] {
+            let hg = |mu: f64| {
+                (1.0 - g * g)
+                    / (4.0 * std::f64::consts::PI * (1.0 + g * g - 2.0 * g * mu).powf(1.5))
+            };
+            let rel_sd = |g_su: f64| {
+                let su = setup(o, d, t0, t1, c, g_su).unwrap();
+                // E_p[w^2] / E_p[w]^2 - 1 with w = f / p: the integrals of f^2 / p and f,
+                // in theta (the substitution spreads the spike).
+                let n = 200_000;
+                let (mut m1, mut m2) = (0.0, 0.0);
+                for i in 0..n {
+                    let theta = -std::f64::consts::FRAC_PI_2
+                        + std::f64::consts::PI * (i as f64 + 0.5) / n as f64;
+                    let t = 1e3 + 1e-2 * theta.tan();
+                    if !(t > t0 && t < t1) {
+                        continue;
+                    }
+                    let v = c - (o + d * t);
+                    let f = hg(v.normalize().dot(d)) / v.length_squared();
+                    let dt = 1e-2 / theta.cos().powi(2) * std::f64::consts::PI / n as f64;
+                    m1 += f * dt;
+                    m2 += f * f / su.pdf(t) * dt;
+                }
+                (m2 / (m1 * m1) - 1.0).sqrt()
+            };
+            let (plain, product) = (rel_sd(0.0), rel_sd(g));
+            assert!((plain - plain_sd).abs() < 0.01, "g {g}: plain {plain}");
+            assert!(
+                (product - product_sd).abs() < 0.01,
+                "g {g}: product {product}"
+            );
+        }
     }
 
     #[test]

@@ -123,7 +123,7 @@ fn second_moment_by_decade(pdf: &dyn Fn(DVec3) -> f64, decades: usize) -> Vec<f6
             // Far enough for the ray's integral, near enough that equiangular sampling's
             // floor on the distance (1e-9 of the interval) stays below the rays' D.
             let t_max = 100.0;
-            let (t, p_t) = equiangular::sample(c, w, 0.0, t_max, a, rng.f64()).unwrap();
+            let (t, p_t) = equiangular::sample(c, w, 0.0, t_max, a, 0.0, rng.f64()).unwrap();
             let g = 1.0 / ((c + w * t - a).length_squared() * p_t);
             let x = f * g;
             let p = pdf(w);

@@ -11,6 +11,7 @@ mod bad_input;
 mod compare;
 mod diagnose;
 mod directions;
+mod equiangular_phase;
 mod footprints;
 mod gltf;
 mod guiding;

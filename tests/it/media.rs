@@ -217,7 +217,7 @@ const SS_H: usize = 18;
 /// every pixel against adaptive quadrature of the single-scattering integral along its rays.
 fn single_scattering(
     light: &str,
-    sampling: &str,
+    (sampling, phase): (&str, &str),
     transmittance: &str,
     radiance_at: &dyn Fn(DVec3, DVec3) -> f64,
 ) {
@@ -235,6 +235,7 @@ height = {SS_H}
 spp = 2
 max_depth = 1
 medium_sampling = "{sampling}"
+equiangular_phase = "{phase}"
 transmittance = "{transmittance}"
 [camera]
 eye = [0.0, 0.3, 5.0]
@@ -285,7 +286,7 @@ bounds = {{ min = [-1.5, -1.5, -1.5], max = [1.5, 1.5, 6.0] }}
     let stats = ray_stats(&scene, &rays, 512);
     let floor = (sampling == "free_flight").then_some(&ff_var[..]);
     assert_z(
-        &format!("single scattering, {sampling}, {transmittance}"),
+        &format!("single scattering, {sampling} (equiangular_phase {phase}), {transmittance}"),
         z_rays(&stats, &expected, floor, 1e-5),
         6.0,
     );
@@ -306,12 +307,15 @@ fn single_scattering_of_a_point_light_matches_quadrature_with_every_distance_sam
     // Tracking estimators are held against the analytic one in the noise-fog test below: in
     // a medium without noise their majorant is the density itself and they degenerate to a
     // 0-or-1 estimate, whose rare large values defeat a z-test at this sample count.
-    for (sampling, transmittance) in [
-        ("free_flight", "analytic"),
-        ("equiangular", "analytic"),
-        ("mis", "analytic"),
+    // The equiangular samples with and without the phase function in their density.
+    for sampling in [
+        ("free_flight", "auto"),
+        ("equiangular", "on"),
+        ("equiangular", "off"),
+        ("mis", "on"),
+        ("mis", "off"),
     ] {
-        single_scattering(&light, sampling, transmittance, &li);
+        single_scattering(&light, sampling, "analytic", &li);
     }
 }
 
@@ -335,7 +339,12 @@ fn single_scattering_of_a_spot_beam_matches_quadrature() {
         let t = (((-v / r).dot(axis) - co) / (ci - co)).clamp(0.0, 1.0);
         hg((v / r).dot(d), g) * i * t * t / (r * r) * (-sigma * r).exp()
     };
-    for sampling in ["equiangular", "mis", "free_flight"] {
+    for sampling in [
+        ("equiangular", "on"),
+        ("equiangular", "off"),
+        ("mis", "on"),
+        ("free_flight", "auto"),
+    ] {
         single_scattering(&light, sampling, "analytic", &li);
     }
 }

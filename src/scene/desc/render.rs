@@ -122,6 +122,19 @@ pub enum EmitterEquiangularChoice {
     Off,
 }
 
+/// Whether the equiangular samples' density includes the phase function
+/// (medium::equiangular).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EquiangularPhaseChoice {
+    /// On wherever the phase function is not isotropic (g != 0).
+    Auto,
+    /// The density times `1 / (1 + g^2 - 2 g mu)`, which inverts in closed form: the
+    /// weight is left with the square root of that factor of the phase function.
+    On,
+    /// Plain equiangular sampling (the light's `1 / r^2` alone).
+    Off,
+}
+
 /// The words of `transmittance` and what they mean.
 pub const TRANSMITTANCE_CHOICES: &[(&str, TransmittanceChoice)] = &[
     ("auto", TransmittanceChoice::Auto),
@@ -202,6 +215,13 @@ pub const EMITTER_EQUIANGULAR_CHOICES: &[(&str, EmitterEquiangularChoice)] = &[
     ("off", EmitterEquiangularChoice::Off),
 ];
 
+/// The words of `equiangular_phase` and what they mean.
+pub const EQUIANGULAR_PHASE_CHOICES: &[(&str, EquiangularPhaseChoice)] = &[
+    ("auto", EquiangularPhaseChoice::Auto),
+    ("on", EquiangularPhaseChoice::On),
+    ("off", EquiangularPhaseChoice::Off),
+];
+
 /// One of `options` by name, for command-line flags that override [render] keys; the error
 /// lists the words that would be right.
 pub fn pick<T: Copy>(flag: &str, value: &str, options: &[(&str, T)]) -> Result<T, String> {
@@ -234,6 +254,7 @@ pub struct RenderDesc {
     pub guiding: GuidingChoice,
     pub medium_split: MediumSplitChoice,
     pub emitter_equiangular: EmitterEquiangularChoice,
+    pub equiangular_phase: EquiangularPhaseChoice,
     pub sampler: SamplerChoice,
     pub jitter: JitterChoice,
     pub lit_sphere_sampling: LitSphereSamplingChoice,
@@ -273,6 +294,7 @@ impl Default for RenderDesc {
             guiding: GuidingChoice::Auto,
             medium_split: MediumSplitChoice::Auto,
             emitter_equiangular: EmitterEquiangularChoice::Auto,
+            equiangular_phase: EquiangularPhaseChoice::Auto,
             sampler: SamplerChoice::Auto,
             jitter: JitterChoice::Auto,
             lit_sphere_sampling: LitSphereSamplingChoice::Auto,
@@ -324,6 +346,7 @@ const RENDER_KEYS: &[&str] = &[
     "guiding",
     "medium_split",
     "emitter_equiangular",
+    "equiangular_phase",
     "sampler",
     "jitter",
     "lit_sphere_sampling",
@@ -370,6 +393,11 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             "emitter_equiangular",
             d.emitter_equiangular,
             EMITTER_EQUIANGULAR_CHOICES,
+        )?,
+        equiangular_phase: t.choice(
+            "equiangular_phase",
+            d.equiangular_phase,
+            EQUIANGULAR_PHASE_CHOICES,
         )?,
         sampler: t.choice("sampler", d.sampler, SAMPLER_CHOICES)?,
         jitter: t.choice("jitter", d.jitter, JITTER_CHOICES)?,
