@@ -741,7 +741,7 @@ impl fmt::Display for Plan {
                 m.sampling,
                 match (m.sampling, m.equiangular_g) {
                     (DistanceSampling::FreeFlight, _) => String::new(),
-                    (_, g) if g == 0.0 => String::new(),
+                    (_, 0.0) => String::new(),
                     (_, g) => format!(
                         " (its density times the phase function's 1 / (1 + g^2 - 2 g mu), g {g})"
                     ),
