@@ -193,14 +193,25 @@ fn samplers(c: &mut Criterion) {
         });
     }
     let light = DVec3::new(0.5, 2.0, 0.3);
-    g.bench_function("equiangular", |b| {
-        let mut rng = SampleRng::new(11, 12, 13);
-        b.iter(|| {
-            for &(o, d) in &rays {
-                black_box(equiangular::sample(o, d, 0.0, 10.0, light, rng.f64()));
-            }
-        })
-    });
+    // Plain (g 0) and times the phase function (g 0.3): set-up and sample.
+    for (name, phase_g) in [("equiangular", 0.0), ("equiangular_phase", 0.3)] {
+        g.bench_function(name, |b| {
+            let mut rng = SampleRng::new(11, 12, 13);
+            b.iter(|| {
+                for &(o, d) in &rays {
+                    black_box(equiangular::sample(
+                        o,
+                        d,
+                        0.0,
+                        10.0,
+                        light,
+                        phase_g,
+                        rng.f64(),
+                    ));
+                }
+            })
+        });
+    }
     g.bench_function("henyey_greenstein", |b| {
         let mut rng = SampleRng::new(14, 15, 16);
         b.iter(|| {
