@@ -87,6 +87,13 @@ pub struct Setup {
     span: f64,
     /// The phase function's g; 0: plain equiangular sampling.
     g: f64,
+    /// With the phase function: the constants of the sample's tan(theta / 2) = (h0 + h1
+    /// tan(u span)) / (1 - a tan(u span)) (h0 = tan(theta_a / 2)), the kernel's 2 g / (1 +
+    /// g^2), and the pdf's numerator |d| D (1 - g^2) / ((1 + g^2) 2 span).
+    h0: f64,
+    h1: f64,
+    kb: f64,
+    norm: f64,
     /// The interval.
     t0: f64,
     t1: f64,
@@ -118,6 +125,10 @@ fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64) -> Option<Setup
             a,
             span,
             g: 0.0,
+            h0: 0.0,
+            h1: 0.0,
+            kb: 0.0,
+            norm: 0.0,
             t0,
             t1,
         });
@@ -130,13 +141,21 @@ fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64) -> Option<Setup
     // phi_b - phi_a = atan((B - A) / (1 + A B)), A = pa / kc, B = pb / kc; 1 + A B > 0
     // since phi spans less than pi / 2.
     let span_phi = (ka * kc * (ub - ua) / (kc * kc + pa * pb)).atan();
+    let tan_a = pa / kc;
+    // tan(theta / 2) = (c tan(phi) - b) / a with tan(phi) = (A + tau) / (1 - A tau):
+    // (ua + tau (c + b A) / a) / (1 - A tau), since (c A - b) / a = ua.
+    let (gc, gb) = (kc / ka, kb / ka);
     (span_phi > 0.0 && span_phi.is_finite() && dist.is_finite()).then_some(Setup {
         speed,
         delta,
         dist,
-        a: pa / kc,
+        a: tan_a,
         span: span_phi,
         g,
+        h0: ua,
+        h1: gc + gb * tan_a,
+        kb: gb,
+        norm: speed * dist * gc / (2.0 * span_phi),
         t0,
         t1,
     })
@@ -157,11 +176,8 @@ impl Setup {
         if self.g == 0.0 {
             return self.speed * self.dist / (self.span * r2);
         }
-        let g = self.g;
-        let (ka, kb, kc) = (1.0 + g * g, 2.0 * g, 1.0 - g * g);
-        // D / (Z r^2 k), Z = 2 span / c, k = a + b x / r
-        let k_r2 = ka * r2 + kb * x * r2.sqrt();
-        self.speed * self.dist * kc / (2.0 * self.span * k_r2)
+        // D / (Z r^2 k), Z = 2 span / c, k = a + b x / r, a and b divided out.
+        self.norm / (r2 + self.kb * x * r2.sqrt())
     }
 
     /// [`sample`] with this set-up: the same bits.
@@ -173,12 +189,10 @@ impl Setup {
             let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
             self.t0 + s_rel / self.speed
         } else {
-            let g = self.g;
-            let (ka, kb, kc) = (1.0 + g * g, 2.0 * g, 1.0 - g * g);
-            // tan(phi_a + u span), then tan(theta / 2) and x = D tan(theta).
-            let tan_p = (a + tan_phi) / (1.0 - a * tan_phi);
-            let half = ((kc * tan_p - kb) / ka).clamp(-1.0, 1.0);
-            let x = 2.0 * dist * half / ((1.0 - half) * (1.0 + half));
+            // tan(theta / 2) = n / m, then x = D tan(theta) = 2 D n m / (m^2 - n^2), the
+            // difference of squares as a product (no cancellation where n -> +-m).
+            let (n, m) = (self.h0 + tan_phi * self.h1, 1.0 - a * tan_phi);
+            let x = 2.0 * dist * n * m / ((m - n) * (m + n));
             (self.delta + x) / self.speed
         };
         let t = t.clamp(self.t0, self.t1);
