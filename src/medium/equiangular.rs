@@ -41,13 +41,16 @@
 //! `phi` spans less than `pi / 2`, so `phi_b - phi_a` is one `atan` of the tangents'
 //! difference, and a sample is `tan(phi_a + u (phi_b - phi_a))` by the addition formula
 //! (one `tan`, as plain equiangular sampling takes), then `tan(theta / 2) = (c tan(phi) -
-//! b) / a` and `x = 2 D tan(theta / 2) / (1 - tan(theta / 2)^2)`. Where the segment spans
-//! less than [`PHASE_MIN_SPAN`] of angle seen from `c`, the phase function varies by less
-//! than `2 |g|` times that along it (the test is on its tangent, which saves the
-//! set-up's `atan2`), and the set-up is plain equiangular sampling (whose
-//! numerics are exact there); so it is where the ray passes within
-//! [`PHASE_MIN_DIST_REL`] of the point, relative to its distance from the segment's ends.
-//! [`Setup::new`] makes that choice once for the sample and the pdf alike.
+//! b) / a` and `x = 2 D tan(theta / 2) / (1 - tan(theta / 2)^2)`. The set-up is plain
+//! equiangular sampling in two places, whose numerics are exact:
+//! - where the segment spans less than [`PHASE_MIN_SPAN`] of angle seen from `c`: the
+//!   phase function varies by less than `2 |g|` times that along it (the test is on the
+//!   angle's tangent, which saves the plain set-up's `atan2`);
+//! - where the ray passes within [`PHASE_MIN_DIST_REL`] of the point, relative to its
+//!   distance from the segment's ends: `1 - tan(theta / 2)^2` would lose its digits.
+//!
+//! [`Setup::new`] makes that choice once, for the sample and the pdf alike. With `g = 0`
+//! every set-up is the plain one, bit for bit as before the phase function came in.
 //!
 //! `t1` must be finite: clip an escaping ray first (to the medium's bounds or a
 //! spot light's cone with [`clip_to_cone`]), and cover the rest with another
