@@ -50,9 +50,10 @@ bounds = {{ min = [-5.0, -5.0, -5.0], max = [5.0, 5.0, 5.0] }}
 #[test]
 fn near_a_light_the_phase_product_cuts_the_variance_and_keeps_the_mean() {
     // On a ray through the light the weight's relative standard deviation is 0.32 with
-    // the product and 1.20 without at g = 0.5 (the module's closed form), so the variance
-    // falls by about 14 (0.074 measured here; 0.028 at g = 0.8); the camera's and the light's transmittance, the same in both,
-    // and the rays' distance from the light leave less. Both must agree where they meet.
+    // the product and 1.20 without at g = 0.5 (the module's closed form): the variance
+    // falls to about 1/14. Measured here: 0.074 at g = 0.5 and -0.5, 0.028 at g = 0.8 (the
+    // transmittance, the same in both, is close to 1 this near the light). Each ray's two
+    // means must agree too.
     for (g, most) in [(0.5, 0.1), (-0.5, 0.1), (0.8, 0.04)] {
         let (on, off) = (near_light(g, "on"), near_light(g, "off"));
         let rays: Vec<_> = (0..64)
