@@ -51,7 +51,7 @@ bounds = {{ min = [-5.0, -5.0, -5.0], max = [5.0, 5.0, 5.0] }}
 fn near_a_light_the_phase_product_cuts_the_variance_and_keeps_the_mean() {
     // On a ray through the light the weight's relative standard deviation is 0.32 with
     // the product and 1.20 without at g = 0.5 (the module's closed form): the variance
-    // falls to about 1/14. Measured here: 0.074 at g = 0.5 and -0.5, 0.028 at g = 0.8 (the
+    // falls to about 1/14. Measured here: 0.074 at g = 0.5, 0.071 at -0.5, 0.028 at 0.8 (the
     // transmittance, the same in both, is close to 1 this near the light). Each ray's two
     // means must agree too.
     for (g, most) in [(0.5, 0.1), (-0.5, 0.1), (0.8, 0.04)] {
