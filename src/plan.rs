@@ -74,6 +74,9 @@ pub struct DirectionPlan {
     pub bsdf_fraction: f64,
     /// The lights aimed at, by index: those inside or near a scattering medium.
     pub lights: Vec<usize>,
+    /// Beside each of `lights`, how far from it its light can scatter in the medium (a
+    /// spot's beam: integrator::direction::beam_reach; +inf for the others).
+    pub reach: Vec<f64>,
     /// The lights whose directly lit surfaces are aimed at, with their shares.
     pub footprints: Vec<Footprint>,
     /// The bright spheres (emitting, or lit directly by point and spot lights), aimed at
@@ -455,8 +458,22 @@ fn direction_plan(
         return None;
     }
     Footprint::shares(&mut footprints, &scene.lights);
+    let bounds = scene.volume.as_ref().and_then(|m| m.bounds());
+    let reach = aimed
+        .iter()
+        .map(|&i| match &scene.lights[i] {
+            crate::light::Light::Spot(l) => crate::integrator::direction::beam_reach(
+                l.position.as_dvec3(),
+                l.direction.as_dvec3(),
+                f64::from(l.cos_outer),
+                bounds,
+            ),
+            _ => f64::INFINITY,
+        })
+        .collect();
     Some(DirectionPlan {
         bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
+        reach,
         lights: aimed,
         footprints,
         spheres,

@@ -171,6 +171,7 @@ impl Settings {
                 .get_or_insert_with(|| DirectionPlan {
                     bsdf_fraction: crate::integrator::direction::BSDF_FRACTION,
                     lights: Vec::new(),
+                    reach: Vec::new(),
                     footprints: Vec::new(),
                     spheres: Vec::new(),
                     guide: None,

@@ -173,16 +173,18 @@ pub struct BeamView {
 }
 
 impl BeamView {
-    /// The beam from c, truncated at four times the apex's distance; None when c is at
-    /// the apex or the cone is empty.
-    pub fn new(c: DVec3, apex: DVec3, axis: DVec3, cos_half: f64) -> Option<BeamView> {
+    /// The beam from c, truncated at four times the apex's distance, or at `reach` (the
+    /// farthest its light can scatter: [`beam_reach`]) if that is nearer; None when c is at
+    /// the apex, the cone is empty or nothing of it is in reach.
+    pub fn new(c: DVec3, apex: DVec3, axis: DVec3, cos_half: f64, reach: f64) -> Option<BeamView> {
         let dist = (apex - c).length();
-        (dist > 0.0 && dist.is_finite() && cos_half < 1.0).then_some(BeamView {
+        let radius = (4.0 * dist).min(reach);
+        (dist > 0.0 && dist.is_finite() && cos_half < 1.0 && radius > 0.0).then_some(BeamView {
             c,
             apex,
             axis,
             cos_half,
-            radius: 4.0 * dist,
+            radius,
         })
     }
 
@@ -254,6 +256,55 @@ impl BeamView {
     }
 }
 
+/// The generators of a cone's surface that [`beam_reach`] follows (with its axis).
+const REACH_GENERATORS: usize = 64;
+
+/// How far from its apex a spot light's beam (unit `axis`, half-angle acos(`cos_half`))
+/// can scatter light: the farthest point of the cone inside the medium's box `bounds`
+/// (+inf without one; 0 when the cone misses the box). A beam truncated there loses none
+/// of its in-scattering, and its aimed directions no longer go to points outside the
+/// fog: in scenes/spot.toml the fog ends at the floor 4 m below the apex, where four times
+/// the apex's distance from the floor's points reaches 20 m and more.
+///
+/// The farthest point of the cone and the box (both convex) is a corner of the box inside
+/// the cone or lies on the cone's surface, where each generator leaves the box at its
+/// exit. This takes the corners and the exits of [`REACH_GENERATORS`] generators and the
+/// axis, plus 2% for the generators between them. Any radius keeps the technique exact
+/// (its density is that of the truncated beam); one a little short only narrows it.
+pub fn beam_reach(apex: DVec3, axis: DVec3, cos_half: f64, bounds: Option<(DVec3, DVec3)>) -> f64 {
+    let Some((lo, hi)) = bounds else {
+        return f64::INFINITY;
+    };
+    let mut reach = 0.0f64;
+    for k in 0..8 {
+        let corner = DVec3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        );
+        let v = corner - apex;
+        if v.dot(axis) >= cos_half * v.length() {
+            reach = reach.max(v.length());
+        }
+    }
+    let (s, t) = basis(axis);
+    let sin_half = (1.0 - cos_half * cos_half).max(0.0).sqrt();
+    for k in 0..=REACH_GENERATORS {
+        let dir = if k == REACH_GENERATORS {
+            axis
+        } else {
+            let (sin_p, cos_p) = (2.0 * PI * k as f64 / REACH_GENERATORS as f64).sin_cos();
+            s * (sin_half * cos_p) + t * (sin_half * sin_p) + axis * cos_half
+        };
+        if let Some((_, exit)) =
+            crate::medium::clip_to_bounds(Some((lo, hi)), apex, dir, f64::INFINITY)
+        {
+            reach = reach.max(exit);
+        }
+    }
+    reach * 1.02
+}
+
 /// One light's technique at a vertex.
 #[derive(Clone, Copy, Debug)]
 enum Aim {
@@ -301,11 +352,11 @@ impl Aims {
         &mut self,
         c: DVec3,
         normal: Option<DVec3>,
-        lights: impl Iterator<Item = &'l Light>,
+        lights: impl Iterator<Item = (&'l Light, f64)>,
     ) {
         self.aims.clear();
         let mut potential_sum = 0.0;
-        for light in lights {
+        for (light, reach) in lights {
             if let Some(n) = normal {
                 let above = |q: glam::Vec3| (q.as_dvec3() - c).dot(n) > 0.0;
                 let visible = match light {
@@ -319,7 +370,7 @@ impl Aims {
                     continue;
                 }
             }
-            let Some((aim, potential)) = aim_at(c, light) else {
+            let Some((aim, potential)) = aim_at(c, light, reach) else {
                 continue;
             };
             potential_sum += potential;
@@ -498,7 +549,7 @@ impl Cones {
 
 /// The technique for one light at c and its in-scattering potential (intensity times the
 /// integral of 1 / distance over the emitter, for the shares). None when it cannot aim.
-fn aim_at(c: DVec3, light: &Light) -> Option<(Aim, f64)> {
+fn aim_at(c: DVec3, light: &Light, reach: f64) -> Option<(Aim, f64)> {
     if light.is_at_infinity() {
         return None;
     }
@@ -511,7 +562,13 @@ fn aim_at(c: DVec3, light: &Light) -> Option<(Aim, f64)> {
         Light::Point(l) => point(l.position.as_dvec3(), mean(l.intensity)),
         Light::Spot(l) => {
             let apex = l.position.as_dvec3();
-            let beam = BeamView::new(c, apex, l.direction.as_dvec3(), f64::from(l.cos_outer))?;
+            let beam = BeamView::new(
+                c,
+                apex,
+                l.direction.as_dvec3(),
+                f64::from(l.cos_outer),
+                reach,
+            )?;
             // The cone's share of a sphere of directions.
             let cone = 0.5 * (1.0 - f64::from(l.cos_outer));
             Some((
@@ -767,6 +824,7 @@ mod tests {
                 apex,
                 axis,
                 24f64.to_radians().cos(),
+                f64::INFINITY,
             ),
             // inside the beam
             BeamView::new(
@@ -774,6 +832,7 @@ mod tests {
                 apex,
                 axis,
                 24f64.to_radians().cos(),
+                f64::INFINITY,
             ),
             // above the apex, a wide cone
             BeamView::new(
@@ -781,6 +840,20 @@ mod tests {
                 apex,
                 axis,
                 80f64.to_radians().cos(),
+                f64::INFINITY,
+            ),
+            // beside the beam, truncated at its reach in a box of fog above y = 0
+            BeamView::new(
+                DVec3::new(-2.0, 0.5, 1.0),
+                apex,
+                axis,
+                24f64.to_radians().cos(),
+                beam_reach(
+                    apex,
+                    axis,
+                    24f64.to_radians().cos(),
+                    Some((DVec3::new(-6.0, 0.0, -6.0), DVec3::new(6.0, 5.0, 6.0))),
+                ),
             ),
         ]
         .into_iter()
@@ -795,6 +868,85 @@ mod tests {
             let total = sphere_integral(pole, |w| b.pdf(w));
             assert!((total - 1.0).abs() < 5e-3, "{b:?}: {total}");
         }
+    }
+
+    #[test]
+    fn a_beams_reach_is_the_farthest_point_of_the_cone_in_the_box() {
+        // Against brute force: directions in the cone (half of them on its surface, where
+        // the farthest points lie, and those of the box's corners inside it), each followed
+        // out from the apex in steps of 5 mm to the last point inside the box. None is beyond the reach, and the farthest comes
+        // within 3% of it (the 2% margin and the draws' spread).
+        let mut r = SampleRng::new(21, 0, 0);
+        let boxes = [
+            (DVec3::new(-6.0, 0.0, -6.0), DVec3::new(6.0, 5.0, 6.0)),
+            (DVec3::new(-1.0, -3.0, -2.0), DVec3::new(4.0, 1.0, 0.5)),
+        ];
+        for (k, (lo, hi)) in boxes.into_iter().enumerate() {
+            for (apex, axis, half) in [
+                (
+                    DVec3::new(0.0, 4.0, 0.0),
+                    DVec3::new(0.1, -1.0, 0.0),
+                    24.0f64,
+                ),
+                (DVec3::new(0.5, 0.5, -0.5), DVec3::new(1.0, 0.3, -0.2), 60.0),
+                (DVec3::new(0.2, 2.0, 0.1), DVec3::new(-0.3, -1.0, 0.2), 5.0),
+            ] {
+                let (axis, cos_half) = (axis.normalize(), half.to_radians().cos());
+                let reach = beam_reach(apex, axis, cos_half, Some((lo, hi)));
+                let (s, t) = basis(axis);
+                let mut farthest = 0.0f64;
+                // The directions of the box's corners, where the cone holds them, and
+                // random ones.
+                let corners: Vec<DVec3> = (0..8)
+                    .map(|c| {
+                        let pick = |bit: i32, a: f64, b: f64| if c & bit == 0 { a } else { b };
+                        DVec3::new(
+                            pick(1, lo.x, hi.x),
+                            pick(2, lo.y, hi.y),
+                            pick(4, lo.z, hi.z),
+                        )
+                    })
+                    .map(|c| (c - apex).normalize())
+                    .filter(|v| v.dot(axis) >= cos_half)
+                    .collect();
+                for i in 0..3000 + corners.len() {
+                    let v = if i >= 3000 {
+                        corners[i - 3000]
+                    } else {
+                        let cos_t = if i % 2 == 0 {
+                            cos_half
+                        } else {
+                            1.0 - r.f64() * (1.0 - cos_half)
+                        };
+                        let sin_t = (1.0 - cos_t * cos_t).sqrt();
+                        let (sp, cp) = (2.0 * PI * r.f64()).sin_cos();
+                        s * (sin_t * cp) + t * (sin_t * sp) + axis * cos_t
+                    };
+                    for step in 0..8000 {
+                        let dist = step as f64 * 0.005;
+                        let x = apex + v * dist;
+                        if x.cmpge(lo).all() && x.cmple(hi).all() {
+                            farthest = farthest.max(dist);
+                        }
+                    }
+                }
+                let what = format!("box {k}, half-angle {half}");
+                assert!(
+                    farthest <= reach,
+                    "{what}: {farthest} beyond the reach {reach}"
+                );
+                assert!(
+                    farthest >= reach / 1.03,
+                    "{what}: the reach {reach}, the farthest point {farthest}"
+                );
+            }
+        }
+        // Without a box the fog has no end; a cone that misses the box reaches nothing.
+        let (apex, axis) = (DVec3::new(0.0, 4.0, 0.0), DVec3::Y);
+        assert_eq!(beam_reach(apex, axis, 0.9, None), f64::INFINITY);
+        let bounds = Some((DVec3::splat(-1.0), DVec3::splat(1.0)));
+        assert_eq!(beam_reach(apex, axis, 0.9, bounds), 0.0);
+        assert!(BeamView::new(DVec3::ZERO, apex, axis, 0.9, 0.0).is_none());
     }
 
     /// The closed form of the density against quadrature of its line integral.
@@ -972,7 +1124,11 @@ mod tests {
             }),
         ];
         let mut aims = Aims::default();
-        aims.at(DVec3::new(0.0, 0.2, 0.1), None, lights.iter());
+        aims.at(
+            DVec3::new(0.0, 0.2, 0.1),
+            None,
+            lights.iter().map(|l| (l, f64::INFINITY)),
+        );
         assert_eq!(aims.aims.len(), 2);
         let shares: f64 = aims.aims.iter().map(|(_, p)| p).sum();
         assert!((shares - 1.0).abs() < 1e-12);

@@ -1302,7 +1302,10 @@ impl<'a, 'r> Path<'a, 'r> {
         self.aims.at(
             c.as_dvec3(),
             normal.map(Vec3::as_dvec3),
-            dp.lights.iter().map(|&i| &lights[i]),
+            dp.lights
+                .iter()
+                .zip(&dp.reach)
+                .map(|(&i, &r)| (&lights[i], r)),
         );
         if !dp.spheres.is_empty() {
             self.cones

@@ -142,7 +142,7 @@ fn mixture_bounds_the_variance_of_light_scattered_near_a_light() {
         range: None,
     });
     let mut aims = Aims::default();
-    aims.at(DVec3::ZERO, None, std::iter::once(&light));
+    aims.at(DVec3::ZERO, None, std::iter::once((&light, f64::INFINITY)));
     let g = 0.0;
     let phase_pdf = |w: DVec3| phase::hg_eval(w.dot(DVec3::Z), g);
     let mix_pdf = |w: DVec3| BSDF_FRACTION * phase_pdf(w) + (1.0 - BSDF_FRACTION) * aims.pdf(w);
