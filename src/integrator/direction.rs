@@ -19,8 +19,9 @@
 //!   `phi = 2 pi u2`.
 //! - spot lights, aimed at the beam: a point x drawn in the cone (directions uniform in
 //!   its solid angle Omega, distance r from the apex uniform in [0, R], R four times the
-//!   apex's distance from c: density 1 / (Omega R r^2) per volume, the inverse square of
-//!   the apex), and w towards it. Its density is the integral along the ray c + t w,
+//!   apex's distance from c, or less where the beam leaves the medium's box sooner
+//!   ([`beam_reach`]): density 1 / (Omega R r^2) per volume, the inverse square of the
+//!   apex), and w towards it. Its density is the integral along the ray c + t w,
 //!   through the cone and the ball r < R, of t^2 / (Omega R r^2), in closed form
 //!   (`t - delta = u`, `D` the apex's distance from the ray's line):
 //!   `u - (D^2 - delta^2) / D atan(u / D) + delta ln(D^2 + u^2)`. It is the in-scattering
