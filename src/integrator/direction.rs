@@ -258,7 +258,7 @@ impl BeamView {
 }
 
 /// The generators of a cone's surface that [`beam_reach`] follows (with its axis).
-const REACH_GENERATORS: usize = 64;
+pub const REACH_GENERATORS: usize = 64;
 
 /// How far from its apex a spot light's beam (unit `axis`, half-angle acos(`cos_half`))
 /// can scatter light: the farthest point of the cone inside the medium's box `bounds`
