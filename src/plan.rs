@@ -458,16 +458,10 @@ fn direction_plan(
         return None;
     }
     Footprint::shares(&mut footprints, &scene.lights);
-    let bounds = scene.volume.as_ref().and_then(|m| m.bounds());
     let reach = aimed
         .iter()
         .map(|&i| match &scene.lights[i] {
-            crate::light::Light::Spot(l) => crate::integrator::direction::beam_reach(
-                l.position.as_dvec3(),
-                l.direction.as_dvec3(),
-                f64::from(l.cos_outer),
-                bounds,
-            ),
+            crate::light::Light::Spot(l) => spot_reach(scene, l),
             _ => f64::INFINITY,
         })
         .collect();
@@ -479,6 +473,36 @@ fn direction_plan(
         spheres,
         guide: None,
     })
+}
+
+/// How far from its apex a spot's beam can scatter light, for the mixture's beam aim
+/// (integrator::direction::BeamView): where it leaves the medium's box
+/// (integrator::direction::beam_reach), or sooner where surfaces end it. With surfaces, the
+/// farthest of the first hits (each at most the box's exit) along the cone's generators,
+/// three rings of directions inside it, its axis and the box's corners it holds, plus 2%.
+/// Any radius keeps the technique exact; one a little short only narrows it.
+fn spot_reach(scene: &Scene, l: &crate::light::SpotLight) -> f64 {
+    use crate::integrator::direction::{beam_directions, beam_reach};
+    let bounds = scene.volume.as_ref().and_then(|m| m.bounds());
+    let (apex, axis, cos_half) = (
+        l.position.as_dvec3(),
+        l.direction.as_dvec3(),
+        f64::from(l.cos_outer),
+    );
+    let in_box = beam_reach(apex, axis, cos_half, bounds);
+    if scene.accel.is_empty() {
+        return in_box;
+    }
+    let mut reach = 0.0f64;
+    for dir in beam_directions(apex, axis, cos_half, bounds) {
+        let exit = crate::medium::clip_to_bounds(bounds, apex, dir, f64::INFINITY)
+            .map_or(0.0, |(_, t1)| t1);
+        let ray = crate::geometry::Ray::new(apex.as_vec3(), dir.as_vec3());
+        let hit = crate::integrator::SurfacePoint::find(scene, &ray, f32::INFINITY)
+            .map_or(f64::INFINITY, |s| f64::from(s.t));
+        reach = reach.max(exit.min(hit));
+    }
+    (reach * 1.02).min(in_box)
 }
 
 /// The bright spheres of the mixture (`lit_sphere_sampling`): the spheres of the scene that
@@ -784,9 +808,17 @@ impl fmt::Display for Plan {
             }
             Some(d) => writeln!(
                 f,
-                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}, at the surfaces lit by lights {:?}{} (one-sample balance heuristic)",
+                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}{}, at the surfaces lit by lights {:?}{} (one-sample balance heuristic)",
                 d.bsdf_fraction,
                 d.lights,
+                d.lights
+                    .iter()
+                    .zip(&d.reach)
+                    .filter(|(_, r)| r.is_finite())
+                    .map(|(i, r)| format!(
+                        " (light {i}'s beam out to {r:.2} m, where the fog or the surfaces end it)"
+                    ))
+                    .collect::<String>(),
                 d.footprints.iter().map(|f| f.light).collect::<Vec<_>>(),
                 if d.spheres.is_empty() {
                     String::new()

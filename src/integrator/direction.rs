@@ -306,6 +306,45 @@ pub fn beam_reach(apex: DVec3, axis: DVec3, cos_half: f64, bounds: Option<(DVec3
     reach * 1.02
 }
 
+/// The directions from a spot's apex that the plan follows to find how far its beam
+/// reaches past surfaces (plan::spot_reach): [`REACH_GENERATORS`] generators of the cone's
+/// surface, three rings of a sixteen inside it, its axis, and the directions of the box's
+/// corners that the cone holds.
+pub fn beam_directions(
+    apex: DVec3,
+    axis: DVec3,
+    cos_half: f64,
+    bounds: Option<(DVec3, DVec3)>,
+) -> Vec<DVec3> {
+    let (s, t) = basis(axis);
+    let ring = |cos_t: f64, n: usize| {
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        (0..n).map(move |k| {
+            let (sin_p, cos_p) = (2.0 * PI * k as f64 / n as f64).sin_cos();
+            s * (sin_t * cos_p) + t * (sin_t * sin_p) + axis * cos_t
+        })
+    };
+    let mut dirs: Vec<DVec3> = ring(cos_half, REACH_GENERATORS).collect();
+    for f in [0.25, 0.5, 0.75] {
+        dirs.extend(ring(1.0 - f * (1.0 - cos_half), 16));
+    }
+    dirs.push(axis);
+    if let Some((lo, hi)) = bounds {
+        for k in 0..8 {
+            let corner = DVec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            let v = corner - apex;
+            if v.dot(axis) >= cos_half * v.length() && v.length() > 0.0 {
+                dirs.push(v.normalize());
+            }
+        }
+    }
+    dirs
+}
+
 /// One light's technique at a vertex.
 #[derive(Clone, Copy, Debug)]
 enum Aim {

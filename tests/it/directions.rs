@@ -282,3 +282,68 @@ fn render_flags_and_scene_keys_name_the_choices() {
         "{msg}"
     );
 }
+
+/// The beam aim's reach (plan::spot_reach): a spot `h` above a floor, pointing straight
+/// down with half-angle `gamma`, lights the floor out to h / cos(gamma) from its apex;
+/// the beam is aimed no farther, whether the fog's box or the floor ends it.
+#[test]
+fn the_beam_is_aimed_only_as_far_as_the_fog_and_the_floor_reach() {
+    let (h, gamma) = (4.0f64, 24.0f64);
+    let text = |bounds: &str, floor: bool| {
+        format!(
+            r#"
+[render]
+width = 8
+height = 6
+max_depth = 2
+[camera]
+eye = [0.0, 2.0, 7.0]
+target = [0.0, 0.6, 0.0]
+[[material]]
+name = "grey"
+albedo = 0.5
+{}
+[[light]]
+kind = "spot"
+position = [0.0, {h}, 0.0]
+direction = [0.0, -1.0, 0.0]
+inner_angle = 10.0
+outer_angle = {gamma}
+intensity = 100.0
+[medium]
+density = 0.2
+albedo = 0.9
+{bounds}
+"#,
+            if floor {
+                "[[object]]\nshape = \"plane\"\nmaterial = \"grey\"\nscale = 20.0"
+            } else {
+                ""
+            }
+        )
+    };
+    let reach = |bounds: &str, floor: bool| {
+        let scene = crate::common::scene(&text(bounds, floor));
+        let d = Plan::of(&scene)
+            .direction
+            .expect("the mixture aims at the spot");
+        assert_eq!(d.lights, vec![0]);
+        d.reach[0]
+    };
+    let slant = h / gamma.to_radians().cos();
+    // The floor in unbounded fog.
+    let r = reach("", true);
+    assert!(
+        r >= slant && r <= 1.03 * slant,
+        "floor: {r} against {slant}"
+    );
+    // A box that ends 1 m above the floor ends the beam first.
+    let high = (h - 1.0) / gamma.to_radians().cos();
+    let r = reach(
+        "bounds = { min = [-20.0, 1.0, -20.0], max = [20.0, 10.0, 20.0] }",
+        true,
+    );
+    assert!(r >= high && r <= 1.03 * high, "box: {r} against {high}");
+    // Neither: the beam is not cut (four times the apex's distance, as before).
+    assert_eq!(reach("", false), f64::INFINITY);
+}
