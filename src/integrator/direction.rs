@@ -277,26 +277,13 @@ pub fn beam_reach(apex: DVec3, axis: DVec3, cos_half: f64, bounds: Option<(DVec3
         return f64::INFINITY;
     };
     let mut reach = 0.0f64;
-    for k in 0..8 {
-        let corner = DVec3::new(
-            if k & 1 == 0 { lo.x } else { hi.x },
-            if k & 2 == 0 { lo.y } else { hi.y },
-            if k & 4 == 0 { lo.z } else { hi.z },
-        );
+    for corner in box_corners(lo, hi) {
         let v = corner - apex;
         if v.dot(axis) >= cos_half * v.length() {
             reach = reach.max(v.length());
         }
     }
-    let (s, t) = basis(axis);
-    let sin_half = (1.0 - cos_half * cos_half).max(0.0).sqrt();
-    for k in 0..=REACH_GENERATORS {
-        let dir = if k == REACH_GENERATORS {
-            axis
-        } else {
-            let (sin_p, cos_p) = (2.0 * PI * k as f64 / REACH_GENERATORS as f64).sin_cos();
-            s * (sin_half * cos_p) + t * (sin_half * sin_p) + axis * cos_half
-        };
+    for dir in cone_ring(axis, cos_half, REACH_GENERATORS).chain([axis]) {
         if let Some((_, exit)) =
             crate::medium::clip_to_bounds(Some((lo, hi)), apex, dir, f64::INFINITY)
         {
@@ -316,26 +303,13 @@ pub fn beam_directions(
     cos_half: f64,
     bounds: Option<(DVec3, DVec3)>,
 ) -> Vec<DVec3> {
-    let (s, t) = basis(axis);
-    let ring = |cos_t: f64, n: usize| {
-        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-        (0..n).map(move |k| {
-            let (sin_p, cos_p) = (2.0 * PI * k as f64 / n as f64).sin_cos();
-            s * (sin_t * cos_p) + t * (sin_t * sin_p) + axis * cos_t
-        })
-    };
-    let mut dirs: Vec<DVec3> = ring(cos_half, REACH_GENERATORS).collect();
+    let mut dirs: Vec<DVec3> = cone_ring(axis, cos_half, REACH_GENERATORS).collect();
     for f in [0.25, 0.5, 0.75] {
-        dirs.extend(ring(1.0 - f * (1.0 - cos_half), 16));
+        dirs.extend(cone_ring(axis, 1.0 - f * (1.0 - cos_half), 16));
     }
     dirs.push(axis);
     if let Some((lo, hi)) = bounds {
-        for k in 0..8 {
-            let corner = DVec3::new(
-                if k & 1 == 0 { lo.x } else { hi.x },
-                if k & 2 == 0 { lo.y } else { hi.y },
-                if k & 4 == 0 { lo.z } else { hi.z },
-            );
+        for corner in box_corners(lo, hi) {
             let v = corner - apex;
             if v.dot(axis) >= cos_half * v.length() && v.length() > 0.0 {
                 dirs.push(v.normalize());
@@ -343,6 +317,27 @@ pub fn beam_directions(
         }
     }
     dirs
+}
+
+/// `n` unit directions at the angle acos(`cos_t`) from the unit `axis`, evenly in azimuth.
+fn cone_ring(axis: DVec3, cos_t: f64, n: usize) -> impl Iterator<Item = DVec3> {
+    let (s, t) = basis(axis);
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    (0..n).map(move |k| {
+        let (sin_p, cos_p) = (2.0 * PI * k as f64 / n as f64).sin_cos();
+        s * (sin_t * cos_p) + t * (sin_t * sin_p) + axis * cos_t
+    })
+}
+
+/// The eight corners of the box [lo, hi].
+fn box_corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
+    std::array::from_fn(|k| {
+        DVec3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        )
+    })
 }
 
 /// One light's technique at a vertex.
