@@ -60,9 +60,10 @@ pub struct MediumPlan {
     /// False when the albedo is 0: nothing scatters, so no collisions are sampled and no
     /// direct light is gathered in the medium; segments are only attenuated.
     pub scatters: bool,
-    /// The phase function's g in the equiangular samples' density (`equiangular_phase`;
-    /// medium::equiangular), 0 for plain equiangular sampling.
-    pub equiangular_g: f64,
+    /// The phase function in the equiangular samples' density (`equiangular_phase`;
+    /// medium::equiangular): its g, 0 for plain equiangular sampling, and the set-up's
+    /// constants of it.
+    pub equiangular: crate::medium::equiangular::Kernel,
 }
 
 /// How paths continue at scattering events when the mixture is on: the BSDF or phase
@@ -245,12 +246,14 @@ impl Plan {
                     split,
                     split_camera: split && closed,
                     scatters,
-                    equiangular_g: match r.equiangular_phase {
-                        EquiangularPhaseChoice::Off => 0.0,
-                        // Measured by `verity bench` (docs/PERFORMANCE.md, "Equiangular
-                        // samples times the phase function").
-                        EquiangularPhaseChoice::Auto | EquiangularPhaseChoice::On => m.g(),
-                    },
+                    equiangular: crate::medium::equiangular::Kernel::new(
+                        match r.equiangular_phase {
+                            EquiangularPhaseChoice::Off => 0.0,
+                            // Measured by `verity bench` (docs/PERFORMANCE.md, "Equiangular
+                            // samples times the phase function").
+                            EquiangularPhaseChoice::Auto | EquiangularPhaseChoice::On => m.g(),
+                        },
+                    ),
                 })
             }
         };
@@ -780,7 +783,7 @@ impl fmt::Display for Plan {
                 m.transmittance,
                 m.free_flight,
                 m.sampling,
-                match (m.sampling, m.equiangular_g) {
+                match (m.sampling, m.equiangular.g()) {
                     (DistanceSampling::FreeFlight, _) => String::new(),
                     (_, 0.0) => String::new(),
                     (_, g) => format!(

@@ -593,6 +593,8 @@ struct Path<'a, 'r> {
     /// apart so that a set-up stays small: copied whole it would be a call to memcpy, and
     /// the spot scenes were 4% to 6% slower for it.
     eq_su: SmallVec<[Option<equiangular::Setup>; 8]>,
+    /// The current segment's ray, prepared for the set-ups (with `eq`).
+    along: Option<equiangular::Along>,
     /// The current segment's part in a medium with a closed form, prepared once for the
     /// questions its steps ask at several points (medium::passage).
     seg: Option<Passage>,
@@ -709,6 +711,7 @@ impl<'a, 'r> Path<'a, 'r> {
             events: 0,
             eq: SmallVec::new(),
             eq_su: SmallVec::new(),
+            along: None,
             seg: None,
             emitter_seg: None,
             emitter_coll: None,
@@ -981,13 +984,18 @@ impl<'a, 'r> Path<'a, 'r> {
             return;
         };
         let seg = self.seg;
+        // The ray's length and unit directions once for every light's set-up.
+        let (along, unit) = (equiangular::Along::new(o, d), d.normalize());
+        self.along = along;
+        let kernel = &vol.plan.equiangular;
         for &li in &self.plan.lights {
             let light = &self.scene.lights[li];
             let u_aim = self.rng.f64();
             let u_t = self.rng.f64();
-            let setup = eq_setup(light, o, d, t0, t1, u_aim);
-            let g = vol.plan.equiangular_g;
-            let su = setup.and_then(|e| equiangular::Setup::new(o, d, e.t0, e.t1, e.aim, g));
+            let setup = eq_setup(light, (o, d, unit), t0, t1, u_aim);
+            let su = setup.and_then(|e| {
+                equiangular::Setup::along(along.as_ref()?, e.t0, e.t1, e.aim, kernel)
+            });
             self.eq.push(setup);
             self.eq_su.push(su);
             let Some(e) = setup else { continue };
@@ -1057,7 +1065,7 @@ impl<'a, 'r> Path<'a, 'r> {
             d,
             t0,
             t1,
-            g: vol.plan.equiangular_g,
+            g: vol.plan.equiangular.g(),
         };
         self.emitter_seg = Some(seg);
         let (u, uv, u_t) = (self.rng.f64(), self.rng.f32x2(), self.rng.f64());
@@ -1180,8 +1188,13 @@ impl<'a, 'r> Path<'a, 'r> {
                 // otherwise.
                 let at_point = setup.and_then(|e| match e.line {
                     Some(toward) => {
-                        let g = vol.plan.equiangular_g;
-                        let su = equiangular::Setup::new(o, d, e.t0, e.t1, ls.p.as_dvec3(), g)?;
+                        let su = equiangular::Setup::along(
+                            self.along.as_ref()?,
+                            e.t0,
+                            e.t1,
+                            ls.p.as_dvec3(),
+                            &vol.plan.equiangular,
+                        )?;
                         Some((toward.pdf(line_s(light, ls.p.as_dvec3())), su))
                     }
                     None => Some((e.aim_pdf, self.eq_su.get(k).copied().flatten()?)),
@@ -2051,7 +2064,14 @@ impl<'a, 'r> Path<'a, 'r> {
 
 /// The equiangular technique for one light on the segment [t0, t1] (t1 may be infinite):
 /// the part of it the light can reach (a spot light's cone), made finite, and the aim.
-fn eq_setup(light: &Light, o: DVec3, d: DVec3, t0: f64, t1: f64, u_aim: f64) -> Option<EqSetup> {
+/// `unit` is `d.normalize()`, made once per segment.
+fn eq_setup(
+    light: &Light,
+    (o, d, unit): (DVec3, DVec3, DVec3),
+    t0: f64,
+    t1: f64,
+    u_aim: f64,
+) -> Option<EqSetup> {
     // (aim, its pdf, the line's sampler, the light's centre, the part of the segment it
     // can reach)
     // A light with a `range` reaches only the part of the segment inside its ball.
@@ -2097,7 +2117,7 @@ fn eq_setup(light: &Light, o: DVec3, d: DVec3, t0: f64, t1: f64, u_aim: f64) -> 
         }
         Light::Line(l) => {
             let (a, b) = (l.a.as_dvec3(), l.b.as_dvec3());
-            let toward = l.toward_ray(o, d.normalize())?;
+            let toward = l.toward_ray(o, unit)?;
             let (s, pdf) = toward.sample(u_aim);
             let len = (b - a).length();
             (

@@ -102,66 +102,68 @@ pub struct Setup {
     t1: f64,
 }
 
-fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64) -> Option<Setup> {
-    let speed = d.length();
-    if !(speed > 0.0 && t0.is_finite() && t1.is_finite() && t1 > t0) {
-        return None;
-    }
-    let dn = d / speed;
-    let oc = c - o;
-    let delta = oc.dot(dn);
-    let a = t0 * speed - delta;
-    let b = t1 * speed - delta;
-    let dist = oc.cross(dn).length().max(FLOOR_REL * a.abs().max(b.abs()));
-    // theta_b - theta_a = atan2(D (b - a), D^2 + a b)
-    let (sin_part, cos_part) = (dist * (t1 - t0) * speed, dist * dist + a * b);
-    let near = dist <= PHASE_MIN_DIST_REL * a.abs().max(b.abs());
-    // tan(theta_b - theta_a) < PHASE_MIN_SPAN: the phase function would vary by less than
-    // 2 |g| times that (PHASE_MIN_SPAN is small, so it stands for its own atan).
-    let narrow = cos_part > 0.0 && sin_part < PHASE_MIN_SPAN * cos_part;
-    if g == 0.0 || narrow || near || !(g.abs() < 1.0) {
-        let span = atan2(sin_part, cos_part);
-        return (span > 0.0 && span.is_finite() && dist.is_finite()).then_some(Setup {
+/// A ray prepared once for the set-ups of every light on one segment: its arc length per
+/// unit t and its unit direction (`d / |d|`).
+#[derive(Clone, Copy, Debug)]
+pub struct Along {
+    o: DVec3,
+    speed: f64,
+    dn: DVec3,
+}
+
+impl Along {
+    /// The ray `o + t d`; None where `d` is zero or not finite.
+    #[inline]
+    pub fn new(o: DVec3, d: DVec3) -> Option<Along> {
+        let speed = d.length();
+        (speed > 0.0 && speed.is_finite()).then(|| Along {
+            o,
             speed,
-            delta,
-            dist,
-            a,
-            span,
-            g: 0.0,
-            h0: 0.0,
-            h1: 0.0,
-            kb: 0.0,
-            norm: 0.0,
-            t0,
-            t1,
-        });
+            dn: d / speed,
+        })
     }
-    // tan(theta / 2) = x / (r + D) at both ends, then tan(phi) = (k_a u + k_b) / k_c.
-    let (ka, kb, kc) = (1.0 + g * g, 2.0 * g, 1.0 - g * g);
-    let half = |x: f64| x / ((dist * dist + x * x).sqrt() + dist);
-    let (ua, ub) = (half(a), half(b));
-    let (pa, pb) = (ka * ua + kb, ka * ub + kb);
-    // phi_b - phi_a = atan((B - A) / (1 + A B)), A = pa / kc, B = pb / kc; 1 + A B > 0
-    // since phi spans less than pi / 2.
-    let span_phi = (ka * kc * (ub - ua) / (kc * kc + pa * pb)).atan();
-    let tan_a = pa / kc;
-    // tan(theta / 2) = (c tan(phi) - b) / a with tan(phi) = (A + tau) / (1 - A tau):
-    // (ua + tau (c + b A) / a) / (1 - A tau), since (c A - b) / a = ua.
-    let (gc, gb) = (kc / ka, kb / ka);
-    (span_phi > 0.0 && span_phi.is_finite() && dist.is_finite()).then_some(Setup {
-        speed,
-        delta,
-        dist,
-        a: tan_a,
-        span: span_phi,
-        g,
-        h0: ua,
-        h1: gc + gb * tan_a,
-        kb: gb,
-        norm: speed * dist * gc / (2.0 * span_phi),
-        t0,
-        t1,
-    })
+}
+
+/// The phase function's constants in the set-up, which depend on `g` alone: made once per
+/// medium ([`Kernel::new`]) instead of once per light and segment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kernel {
+    g: f64,
+    /// 1 + g^2, 2 g, 1 - g^2, their products (1 + g^2)(1 - g^2) and (1 - g^2)^2, and the
+    /// ratios (1 - g^2) / (1 + g^2) and 2 g / (1 + g^2).
+    ka: f64,
+    kb: f64,
+    kc: f64,
+    kakc: f64,
+    kc2: f64,
+    gc: f64,
+    gb: f64,
+}
+
+impl Kernel {
+    /// The constants for Henyey-Greenstein's `g` (0: plain equiangular sampling).
+    pub fn new(g: f64) -> Kernel {
+        let (ka, kb, kc) = (1.0 + g * g, 2.0 * g, 1.0 - g * g);
+        Kernel {
+            g,
+            ka,
+            kb,
+            kc,
+            kakc: ka * kc,
+            kc2: kc * kc,
+            gc: kc / ka,
+            gb: kb / ka,
+        }
+    }
+
+    /// The phase function's g.
+    pub fn g(&self) -> f64 {
+        self.g
+    }
+}
+
+fn setup(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64) -> Option<Setup> {
+    Setup::along(&Along::new(o, d)?, t0, t1, c, &Kernel::new(g))
 }
 
 impl Setup {
@@ -169,6 +171,69 @@ impl Setup {
     /// [`sample`] gives `None`.
     pub fn new(o: DVec3, d: DVec3, t0: f64, t1: f64, c: DVec3, g: f64) -> Option<Setup> {
         setup(o, d, t0, t1, c, g)
+    }
+
+    /// [`Setup::new`] on a ray prepared once ([`Along`]) with the constants of its phase
+    /// function ([`Kernel`]): the same bits.
+    pub fn along(ray: &Along, t0: f64, t1: f64, c: DVec3, k: &Kernel) -> Option<Setup> {
+        let (speed, dn, g) = (ray.speed, ray.dn, k.g);
+        if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+            return None;
+        }
+        let oc = c - ray.o;
+        let delta = oc.dot(dn);
+        let a = t0 * speed - delta;
+        let b = t1 * speed - delta;
+        let dist = oc.cross(dn).length().max(FLOOR_REL * a.abs().max(b.abs()));
+        // theta_b - theta_a = atan2(D (b - a), D^2 + a b)
+        let (sin_part, cos_part) = (dist * (t1 - t0) * speed, dist * dist + a * b);
+        let near = dist <= PHASE_MIN_DIST_REL * a.abs().max(b.abs());
+        // tan(theta_b - theta_a) < PHASE_MIN_SPAN: the phase function would vary by less
+        // than 2 |g| times that (PHASE_MIN_SPAN is small, so it stands for its own atan).
+        let narrow = cos_part > 0.0 && sin_part < PHASE_MIN_SPAN * cos_part;
+        if g == 0.0 || narrow || near || !(g.abs() < 1.0) {
+            let span = atan2(sin_part, cos_part);
+            return (span > 0.0 && span.is_finite() && dist.is_finite()).then_some(Setup {
+                speed,
+                delta,
+                dist,
+                a,
+                span,
+                g: 0.0,
+                h0: 0.0,
+                h1: 0.0,
+                kb: 0.0,
+                norm: 0.0,
+                t0,
+                t1,
+            });
+        }
+        // tan(theta / 2) = x / (r + D) at both ends, then tan(phi) = (k_a u + k_b) / k_c.
+        let (ka, kb, kc) = (k.ka, k.kb, k.kc);
+        let half = |x: f64| x / ((dist * dist + x * x).sqrt() + dist);
+        let (ua, ub) = (half(a), half(b));
+        let (pa, pb) = (ka * ua + kb, ka * ub + kb);
+        // phi_b - phi_a = atan((B - A) / (1 + A B)), A = pa / kc, B = pb / kc; 1 + A B > 0
+        // since phi spans less than pi / 2.
+        let span_phi = (k.kakc * (ub - ua) / (k.kc2 + pa * pb)).atan();
+        let tan_a = pa / kc;
+        // tan(theta / 2) = (c tan(phi) - b) / a with tan(phi) = (A + tau) / (1 - A tau):
+        // (ua + tau (c + b A) / a) / (1 - A tau), since (c A - b) / a = ua.
+        let (gc, gb) = (k.gc, k.gb);
+        (span_phi > 0.0 && span_phi.is_finite() && dist.is_finite()).then_some(Setup {
+            speed,
+            delta,
+            dist,
+            a: tan_a,
+            span: span_phi,
+            g,
+            h0: ua,
+            h1: gc + gb * tan_a,
+            kb: gb,
+            norm: speed * dist * gc / (2.0 * span_phi),
+            t0,
+            t1,
+        })
     }
 
     /// The density per unit t at ray parameter t (inside the interval).
