@@ -317,6 +317,33 @@ pub fn clip_to_cone(
     if !(t0.is_finite() && t1 > t0) {
         return None;
     }
+    // Measured from the line's point nearest the apex, tc: from an origin far from the
+    // apex, f's coefficients are of the order of that distance squared while f itself is of
+    // the order of the line's distance D from the apex squared near it, and for D below the
+    // square root of epsilon times the distance the roots there were lost (a ray from 27 m
+    // away, drawn towards a point 1e-8 m from the apex, was inside the cone for one clip and
+    // outside for another: one sample of 1e5 in a pixel of 4e-3). From the nearest point
+    // the coefficients are of the order of D^2 and 1.
+    let tc = {
+        let d2 = d.length_squared();
+        if d2 > 0.0 {
+            (apex - o).dot(d) / d2
+        } else {
+            0.0
+        }
+    };
+    let tc = if tc.is_finite() {
+        tc.clamp(t0, t0.max(t1.min(f64::MAX)))
+    } else {
+        t0
+    };
+    let (lo, hi) = (t0, t1);
+    let (o, t0, t1) = (o + d * tc, t0 - tc, t1 - tc);
+    let shift = |part: Option<(f64, f64)>| {
+        let (a, b) = part?;
+        let (a, b) = ((a + tc).max(lo), (b + tc).min(hi));
+        (b > a).then_some((a, b))
+    };
     let inside = |t: f64| {
         let v = o + d * t - apex;
         v.dot(axis) >= cos_half * v.length()
@@ -332,9 +359,9 @@ pub fn clip_to_cone(
         && qa != 0.0
         && let Some(part) = convex_part(t0, t1, (qa, qb, qc), da, inside)
     {
-        return part;
+        return shift(part);
     }
-    any_part(t0, t1, (qa, qb, qc), (da, wa), inside)
+    shift(any_part(t0, t1, (qa, qb, qc), (da, wa), inside))
 }
 
 /// [`clip_to_cone`] for any cone: the cuts (the roots of f and of v . axis) inside the
@@ -847,5 +874,45 @@ mod tests {
             )
             .is_none()
         );
+    }
+
+    /// A line far from the apex passing within D of it, at right angles to the axis through
+    /// the point D down the axis: its part inside the cone is |s| <= D tan(half) about that
+    /// point, exactly. From 27 m away the clip once lost it for D below about 3e-7 m (f's
+    /// coefficients there are some 700, f itself D^2), so that one clip of a ray drawn
+    /// towards a point near a spot's apex found the cone and another did not.
+    #[test]
+    fn a_line_passing_next_to_the_apex_from_far_away_keeps_its_part_inside() {
+        let apex = DVec3::new(0.3, 4.0, -0.2);
+        let axis = DVec3::new(0.0, -1.0, 0.0);
+        let half = 24f64.to_radians();
+        let u = DVec3::new(1.0, 0.0, 0.5).normalize();
+        for dist in [1e-2, 1e-4, 1e-6, 1e-8, 1e-10] {
+            let q = apex + axis * dist;
+            let o = q - u * 27.0;
+            let (a, b) = clip_to_cone(o, u, 0.0, f64::INFINITY, apex, axis, half.cos())
+                .unwrap_or_else(|| panic!("D = {dist}: no part inside"));
+            let w = dist * half.tan();
+            assert!(
+                ((b - a) / (2.0 * w) - 1.0).abs() < 1e-3,
+                "D = {dist}: length {} against {}",
+                b - a,
+                2.0 * w
+            );
+            assert!(
+                ((a + b) / 2.0 - 27.0).abs() < 1e-3 * w + 1e-13,
+                "D = {dist}: centre {}",
+                (a + b) / 2.0
+            );
+            // The same line with a direction of another length, and started beyond the
+            // apex on an interval that ends before it: nothing there.
+            let (a2, b2) =
+                clip_to_cone(o, u * 2.5, 0.0, f64::INFINITY, apex, axis, half.cos()).unwrap();
+            assert!(
+                ((b2 - a2) * 2.5 / (2.0 * w) - 1.0).abs() < 1e-3,
+                "D = {dist}, |d| = 2.5"
+            );
+            assert_eq!(clip_to_cone(o, u, 0.0, 26.0, apex, axis, half.cos()), None);
+        }
     }
 }
