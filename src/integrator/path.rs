@@ -653,12 +653,35 @@ struct Deferred {
     f: Vec3,
     /// The mixture's density of the direction without the footprints.
     p_rest: f64,
+    /// The BSDF's or phase function's own density of it (for Russian roulette).
+    p_own: f64,
     /// The footprints' fraction of the mixture at the vertex.
     frac: f64,
     /// The footprint (its index in the plan) and the lit point that drew the direction.
     drawn: Option<(usize, Vec3)>,
     /// The shading normal at a surface vertex; None at a medium collision.
     ns: Option<Vec3>,
+}
+
+/// Russian roulette's probability of survival for a path of throughput `beta_max` (its
+/// largest channel) whose last continuation had the mixture's density `importance` times
+/// the BSDF's or phase function's own (1 without a mixture), under the camera split's
+/// weight `split_w`: min(1, beta_max importance / split_w).
+///
+/// That is the throughput as the BSDF's or phase function's sampling alone would have left
+/// it. A direction the mixture aimed at a light has a small throughput because it was
+/// likely to be drawn, and gathers much along its next segment (next to the light): by the
+/// throughput alone, roulette kept such a path rarely and then with a large weight (on a
+/// point light in fog, one sample 250 times its pixel's mean). So a surviving path's
+/// throughput, beta / q, is at most split_w / importance.
+#[inline(always)]
+fn survival(beta_max: f32, importance: f64, split_w: f32) -> f32 {
+    let importance = if importance.is_finite() && importance > 0.0 {
+        importance as f32
+    } else {
+        1.0
+    };
+    (beta_max * importance / split_w).min(1.0)
 }
 
 /// The probability with which the shadow rays' roulette traces a light sample of
@@ -1557,7 +1580,7 @@ impl<'a, 'r> Path<'a, 'r> {
         if self.beta.max_element() <= 0.0 {
             return false;
         }
-        matches!(self.roulette(), Next::Trace)
+        matches!(self.roulette(p_mix / d.p_own), Next::Trace)
     }
 
     /// The density of a continuation that mixes (`mixing`, with the aims and the guide at
@@ -1620,6 +1643,7 @@ impl<'a, 'r> Path<'a, 'r> {
     ) -> Next {
         let d = self.ray.d.as_dvec3();
         let g = vol.m.g();
+        let mut importance = 1.0;
         let (wi, pdf) = match mixing {
             None => phase::hg_sample(d, g, self.rng.f64(), self.rng.f64()),
             Some(dp) => {
@@ -1645,6 +1669,7 @@ impl<'a, 'r> Path<'a, 'r> {
                         x: p,
                         f: Vec3::splat(ph as f32),
                         p_rest,
+                        p_own: ph,
                         frac: foot,
                         drawn,
                         ns: None,
@@ -1657,6 +1682,7 @@ impl<'a, 'r> Path<'a, 'r> {
                 let weight = ph / p_rest;
                 self.beta *= weight as f32;
                 self.note(|| format!("direction mixture: phase {ph}, p_mix {p_rest}"));
+                importance = p_rest / ph;
                 (wi, p_rest)
             }
         };
@@ -1669,7 +1695,7 @@ impl<'a, 'r> Path<'a, 'r> {
         if self.beta.max_element() <= 0.0 {
             return Next::End;
         }
-        self.roulette()
+        self.roulette(importance)
     }
 
     /// The ray found no surface: the environment, weighted against its own sampling at the
@@ -1959,6 +1985,9 @@ impl<'a, 'r> Path<'a, 'r> {
         let material = self.scene.materials[sp.material as usize].at(sp.uv);
         let mut drawn = None;
         let mut deferred_frac = 0.0;
+        // The BSDF's own density of the direction (Russian roulette's importance); 0: the
+        // BSDF alone drew it.
+        let mut p_own = 0.0;
         let (wi, f, pdf) = match mixing {
             None => {
                 let u_lobe = self.rng.f32();
@@ -1990,7 +2019,8 @@ impl<'a, 'r> Path<'a, 'r> {
                 };
                 let f = material.eval(wo, wi, sp.ns);
                 deferred_frac = foot;
-                (wi, f, self.continuation_pdf(sp, wo, wi, mixing))
+                p_own = f64::from(material.pdf(wo, wi, sp.ns));
+                (wi, f, self.mixture_pdf(mixing, p_own, wi.as_dvec3()))
             }
         };
         let cos = wi.dot(sp.ns);
@@ -2013,6 +2043,7 @@ impl<'a, 'r> Path<'a, 'r> {
                 x: sp.p,
                 f: f * cos,
                 p_rest: pdf,
+                p_own,
                 frac: deferred_frac,
                 drawn,
                 ns: Some(sp.ns),
@@ -2032,7 +2063,7 @@ impl<'a, 'r> Path<'a, 'r> {
         if self.beta.max_element() <= 0.0 {
             return Next::End;
         }
-        let next = self.roulette();
+        let next = self.roulette(if p_own > 0.0 { pdf / p_own } else { 1.0 });
         if self.events == self.plan.max_depth
             && !self.plan.has_environment
             && self.plan.emitters.is_none()
@@ -2044,15 +2075,17 @@ impl<'a, 'r> Path<'a, 'r> {
         next
     }
 
-    /// Russian roulette: survive with probability min(1, max throughput / split weight)
-    /// from `rr_start` on. Trace when the path survives.
+    /// Russian roulette: survive with probability min(1, max throughput times
+    /// `importance` / split weight) from `rr_start` on, `importance` the continuation's
+    /// p_mix over the BSDF's or phase function's own density of it (1 without a mixture).
+    /// Any probability in (0, 1] is unbiased. Trace when the path survives.
     #[inline(always)]
-    fn roulette(&mut self) -> Next {
+    fn roulette(&mut self, importance: f64) -> Next {
         let u = self.rng.f32();
         if self.events < self.plan.rr_start {
             return Next::Trace;
         }
-        let q = (self.beta.max_element() / self.split_w).min(1.0);
+        let q = survival(self.beta.max_element(), importance, self.split_w);
         if !(u < q) {
             self.note(|| "ended by Russian roulette".into());
             return Next::End;
@@ -2188,7 +2221,32 @@ fn aim_sample(light: &Light, p: Vec3, aim: Vec3) -> Option<crate::light::LightSa
 
 #[cfg(test)]
 mod tests {
-    use super::roulette_probability;
+    use super::{roulette_probability, survival};
+
+    #[test]
+    fn a_surviving_paths_throughput_is_at_most_the_split_weight_over_the_importance() {
+        for &split_w in &[1.0f32, 0.3] {
+            for &importance in &[1.0, 0.5, 3.0, 40.0, 2.8e7] {
+                for &beta in &[1e-9f32, 1e-4, 0.02, 0.5, 1.0, 4.0] {
+                    let q = survival(beta, importance, split_w);
+                    assert!(q > 0.0 && q <= 1.0, "q {q}");
+                    let after = beta / q;
+                    let bound = (split_w / importance as f32).max(beta);
+                    assert!(
+                        after <= bound * (1.0 + 1e-6),
+                        "beta {beta} importance {importance}: {after} > {bound}"
+                    );
+                }
+            }
+        }
+        // Without the importance a light-aimed path of throughput 0.02 would survive with
+        // probability 0.02 and then carry 1.
+        assert_eq!(survival(0.02, 1.0, 1.0), 0.02);
+        assert!((survival(0.02, 20.0, 1.0) - 0.4).abs() < 1e-6);
+        // A non-finite or zero importance falls back to the throughput alone.
+        assert_eq!(survival(0.02, f64::INFINITY, 1.0), 0.02);
+        assert_eq!(survival(0.02, 0.0, 1.0), 0.02);
+    }
 
     #[test]
     fn the_roulettes_probability_is_proportional_below_the_scale_and_its_weight_finite() {
