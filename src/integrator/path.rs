@@ -672,7 +672,7 @@ struct Deferred {
 /// it. A direction the mixture aimed at a light has a small throughput because it was
 /// likely to be drawn, and gathers much along its next segment (next to the light): by the
 /// throughput alone, roulette kept such a path rarely and then with a large weight (on a
-/// point light in fog, one sample 250 times its pixel's mean). So a surviving path's
+/// point light in fog, single samples 300 to 450 times their pixel's mean). So a surviving path's
 /// throughput, beta / q, is at most split_w / importance.
 #[inline(always)]
 fn survival(beta_max: f32, importance: f64, split_w: f32) -> f32 {
