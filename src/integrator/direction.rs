@@ -896,6 +896,39 @@ mod tests {
         .collect()
     }
 
+    /// Every direction the beam aim draws has a positive density, however near the apex
+    /// its point and however far the vertex: the mixture's one-sample balance heuristic
+    /// divides by that density. The point's distance from the apex is uniform, so points
+    /// 1e-8 of the reach from it are drawn once in 1e8; from 27 m away the cone clip once
+    /// lost them (one sample 1e5 in a pixel of 4e-3, docs/PERFORMANCE.md).
+    #[test]
+    fn every_direction_the_beam_aim_draws_has_a_positive_density_next_to_the_apex() {
+        let axis = DVec3::new(0.1, -1.0, 0.0).normalize();
+        let apex = DVec3::new(0.0, 4.0, 0.0);
+        let mut rng = SampleRng::new(41, 5, 9);
+        // (distance, the smallest exponent of u3): f64 resolves a point only beyond about
+        // 1e-16 of its distance from the vertex, so from 30 km the nearest points drawn are
+        // 5e-10 m from the apex.
+        for &(far, lowest) in &[(3.0, -13.0), (27.0, -13.0), (300.0, -13.0), (3e4, -10.0)] {
+            for k in 0..200 {
+                let c = apex + uniform_sphere(rng.f64(), rng.f64()) * far;
+                let Some(beam) = BeamView::new(c, apex, axis, 24f64.to_radians().cos(), 4.7) else {
+                    continue;
+                };
+                // The point's distance from the apex: 10^lowest to 1e-1 of the reach.
+                let u3 = 10f64.powf(lowest + (-1.0 - lowest) * (k as f64 / 199.0));
+                let Some(w) = beam.sample(rng.f64(), rng.f64(), u3) else {
+                    continue;
+                };
+                let p = beam.pdf(w);
+                assert!(
+                    p > 0.0,
+                    "from {far} m, u3 {u3:e}: density {p} of a drawn direction"
+                );
+            }
+        }
+    }
+
     #[test]
     fn beam_density_integrates_to_one() {
         for b in beams() {
