@@ -595,6 +595,9 @@ struct Path<'a, 'r> {
     eq_su: SmallVec<[Option<equiangular::Setup>; 8]>,
     /// The current segment's ray, prepared for the set-ups (with `eq`).
     along: Option<equiangular::Along>,
+    /// Russian roulette left for after the next segment's in-scattering: the last
+    /// continuation's importance (`roulette_after_segment`).
+    rr_due: Option<f64>,
     /// The current segment's part in a medium with a closed form, prepared once for the
     /// questions its steps ask at several points (medium::passage).
     seg: Option<Passage>,
@@ -735,6 +738,7 @@ impl<'a, 'r> Path<'a, 'r> {
             eq: SmallVec::new(),
             eq_su: SmallVec::new(),
             along: None,
+            rr_due: None,
             seg: None,
             emitter_seg: None,
             emitter_coll: None,
@@ -828,6 +832,9 @@ impl<'a, 'r> Path<'a, 'r> {
                         self.split_w = f.split_w;
                         self.prev = f.prev;
                         self.events = f.events;
+                        // A roulette left for the ended branch's next segment is not this
+                        // branch's.
+                        self.rr_due = None;
                         sp = f.sp;
                         self.note(|| {
                             "the camera segment's other branch: what lies beyond it".into()
@@ -885,7 +892,7 @@ impl<'a, 'r> Path<'a, 'r> {
             // Absorption only: the segment's transmittance, no collisions.
             self.beta *= vol.segment_tr(self.seg.as_ref(), (o, d, t_far), self.rng) as f32;
             self.note(|| "absorbing medium: throughput times the segment's transmittance".into());
-            return if self.beta.max_element() <= 0.0 {
+            return if self.beta.max_element() <= 0.0 || !self.due_roulette() {
                 Next::End
             } else {
                 Next::Reach
@@ -893,6 +900,9 @@ impl<'a, 'r> Path<'a, 'r> {
         }
         self.segment_inscatter(vol, t_far);
         self.segment_emitters(vol, t_far);
+        if !self.due_roulette() {
+            return Next::End;
+        }
         if vol.plan.split {
             if !self.collision_can_gather(vol) {
                 // A collision here would end the path with nothing gathered.
@@ -1580,7 +1590,7 @@ impl<'a, 'r> Path<'a, 'r> {
         if self.beta.max_element() <= 0.0 {
             return false;
         }
-        matches!(self.roulette(p_mix / d.p_own), Next::Trace)
+        matches!(self.roulette_after_segment(p_mix / d.p_own), Next::Trace)
     }
 
     /// The density of a continuation that mixes (`mixing`, with the aims and the guide at
@@ -1695,7 +1705,7 @@ impl<'a, 'r> Path<'a, 'r> {
         if self.beta.max_element() <= 0.0 {
             return Next::End;
         }
-        self.roulette(importance)
+        self.roulette_after_segment(importance)
     }
 
     /// The ray found no surface: the environment, weighted against its own sampling at the
@@ -2063,7 +2073,7 @@ impl<'a, 'r> Path<'a, 'r> {
         if self.beta.max_element() <= 0.0 {
             return Next::End;
         }
-        let next = self.roulette(if p_own > 0.0 { pdf / p_own } else { 1.0 });
+        let next = self.roulette_after_segment(if p_own > 0.0 { pdf / p_own } else { 1.0 });
         if self.events == self.plan.max_depth
             && !self.plan.has_environment
             && self.plan.emitters.is_none()
@@ -2073,6 +2083,32 @@ impl<'a, 'r> Path<'a, 'r> {
             return Next::End;
         }
         next
+    }
+
+    /// Russian roulette for the path about to be traced: at once without a medium, else
+    /// played once the next segment's in-scattering is gathered (`rr_due`, in
+    /// `through_medium`), so that the light a continuation finds along that segment keeps
+    /// the throughput it was drawn with. Played first, the roulette's weight 1 / q also
+    /// multiplied that light: where a path of small throughput passed next to a point
+    /// light, it was multiplied by 843, and the sample was 100 times its pixel's mean
+    /// (point_uniform_fog).
+    #[inline(always)]
+    fn roulette_after_segment(&mut self, importance: f64) -> Next {
+        if self.vol.is_some() && self.events >= self.plan.rr_start {
+            self.rr_due = Some(importance);
+            return Next::Trace;
+        }
+        self.roulette(importance)
+    }
+
+    /// The roulette `roulette_after_segment` left for after the segment's in-scattering;
+    /// false when the path ends by it.
+    #[inline(always)]
+    fn due_roulette(&mut self) -> bool {
+        match self.rr_due.take() {
+            Some(importance) => matches!(self.roulette(importance), Next::Trace),
+            None => true,
+        }
     }
 
     /// Russian roulette: survive with probability min(1, max throughput times

@@ -10,7 +10,9 @@
 //! - images with and without it agree block by block on the showcase, spot.toml and
 //!   three_lights_fog;
 //! - it does what it is for: fewer shadow rays (a count, not a time);
-//! - the key and the flag, and `render -v`.
+//! - the key and the flag, and `render -v`;
+//! - the path's own roulette (from the third event) leaves the next segment's
+//!   in-scattering at the throughput its continuation was drawn with.
 
 use crate::common;
 
@@ -198,4 +200,43 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
             "{name}.exr"
         );
     }
+}
+
+/// The path's Russian roulette (from the third event) is played once the next segment's
+/// in-scattering is gathered, so that light keeps the throughput its continuation was
+/// drawn with: in every replayed path, an in-scattering step has the throughput of the
+/// step before it. Played before the segment (as until the tenth session), a surviving
+/// path's weight 1 / q multiplied that light too: on this scene single samples were 100
+/// times their pixel's mean (docs/PERFORMANCE.md).
+#[test]
+fn the_paths_roulette_leaves_the_next_segments_in_scattering_alone() {
+    let desc = common::example("bench/point_uniform_fog", "independent", (24, 16), 64, 12);
+    let scene = verity::Scene::build(&desc).unwrap();
+    let (mut ended, mut checked) = (0, 0);
+    for (x, y) in [(20, 12), (22, 10), (12, 8), (4, 13), (18, 4)] {
+        for s in 0..64 {
+            let r = verity::replay::replay(&scene, x, y, s).unwrap();
+            assert!(r.trace_matches, "pixel ({x}, {y}) sample {s}");
+            for pair in r.trace.windows(2) {
+                if pair[1].event.contains("in-scattered") {
+                    checked += 1;
+                    assert_eq!(
+                        pair[1].beta, pair[0].beta,
+                        "pixel ({x}, {y}) sample {s}: {:?} after {:?}",
+                        pair[1].event, pair[0].event
+                    );
+                }
+            }
+            ended += r
+                .trace
+                .iter()
+                .filter(|t| t.event.contains("ended by Russian roulette"))
+                .count();
+        }
+    }
+    // The roulette played, and the check saw segments after it.
+    assert!(
+        ended > 20 && checked > 1000,
+        "{ended} ended, {checked} checked"
+    );
 }
