@@ -36,8 +36,10 @@
 //!   emission, weighted against that next-event estimation when it came from a surface
 //!   (weight 1 from the camera or a medium collision, where emitters are not sampled).
 //!
-//! Russian roulette on the path throughput (divided by the split's weight) from the third
-//! event.
+//! Russian roulette from the third event, on the throughput the BSDF's or phase
+//! function's sampling alone would have left (divided by the split's weight), and in a
+//! medium only once the next segment's in-scattering is gathered (`survival`,
+//! `roulette_after_segment`).
 
 use glam::{DVec3, Vec3};
 use smallvec::SmallVec;

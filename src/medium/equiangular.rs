@@ -332,11 +332,8 @@ pub fn clip_to_cone(
             0.0
         }
     };
-    let tc = if tc.is_finite() {
-        tc.clamp(t0, t0.max(t1.min(f64::MAX)))
-    } else {
-        t0
-    };
+    // t1 > t0 (above), so the clamp's bounds are ordered; t1 may be +inf.
+    let tc = if tc.is_finite() { tc.clamp(t0, t1) } else { t0 };
     let (lo, hi) = (t0, t1);
     let (o, t0, t1) = (o + d * tc, t0 - tc, t1 - tc);
     let shift = |part: Option<(f64, f64)>| {
