@@ -837,6 +837,10 @@ impl<'a, 'r> Path<'a, 'r> {
                         // A roulette left for the ended branch's next segment is not this
                         // branch's.
                         self.rr_due = None;
+                        // Its numbers from a stream of its own, whose first ones are Sobol'
+                        // points like the first branch's (the surface's light samples and
+                        // continuation; past the first branch's, they were independent).
+                        self.rng.branch(1);
                         sp = f.sp;
                         self.note(|| {
                             "the camera segment's other branch: what lies beyond it".into()

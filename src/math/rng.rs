@@ -45,8 +45,13 @@ pub const SOBOL_SAMPLES: u64 = 1 << 16;
 pub struct SampleRng {
     key: u64,
     dim: u64,
-    /// The dimensions drawn from the Sobol' point (0: an independent stream).
+    /// The dimensions drawn from the Sobol' point (0: an independent stream), counted
+    /// from `base`.
     sobol_dims: u32,
+    /// The first dimension of the current branch (0 for the sample's own; `branch`).
+    base: u64,
+    /// The first Sobol' run of the current branch.
+    run_base: u32,
     /// The sample index, bits reversed, as `sobol_burley::parts` takes it.
     sobol_index_rev: u32,
     /// The pixel's scrambling seed.
@@ -67,6 +72,8 @@ impl SampleRng {
             key: mix64(key),
             dim: 0,
             sobol_dims: 0,
+            base: 0,
+            run_base: 0,
             sobol_index_rev: 0,
             sobol_seed: 0,
             run_id: u32::MAX,
@@ -111,23 +118,39 @@ impl SampleRng {
         })
     }
 
-    /// How many numbers have been drawn.
+    /// How many numbers have been drawn (in the current branch).
     pub fn dimension(&self) -> u64 {
-        self.dim
+        self.dim - self.base
+    }
+
+    /// Restarts the stream as branch `b` (at least 1) of the sample: numbers from a range
+    /// of dimensions that neither the sample's own stream nor another branch reaches (2^40
+    /// each), the first [`SOBOL_DIMENSIONS`] of them from Sobol' runs of the branch's own.
+    /// A path that splits follows its second branch from here, so that branch's first
+    /// choices are stratified over the pixel's samples as the first branch's are, instead
+    /// of falling past the Sobol' dimensions the first branch used up. Every number stays
+    /// uniform and each dimension is drawn once, so estimators stay unbiased.
+    pub fn branch(&mut self, b: u32) {
+        debug_assert!(b >= 1);
+        self.base = u64::from(b) << 40;
+        self.dim = self.base;
+        self.run_base = b << 16;
+        self.run_id = u32::MAX;
     }
 
     #[inline(always)]
     fn next_u64(&mut self) -> u64 {
         let mut x = mix64(self.key ^ self.dim.wrapping_mul(0xD1B5_4A32_D192_ED03));
-        if self.dim < u64::from(self.sobol_dims) {
-            let k = (self.dim >> 2) as u32;
+        let rel = self.dim - self.base;
+        if rel < u64::from(self.sobol_dims) {
+            let k = (rel >> 2) as u32 + self.run_base;
             if k != self.run_id {
                 self.run = self.sobol_run(k);
                 self.run_id = k;
             }
             // The point's coordinate in the high bits; the independent low bits place the
             // number uniformly inside the point's 2^-32 interval.
-            let v = self.run[(self.dim & 3) as usize];
+            let v = self.run[(rel & 3) as usize];
             x = (u64::from(v) << 32) | (x & 0xFFFF_FFFF);
         }
         self.dim += 1;
@@ -421,6 +444,75 @@ mod tests {
                 assert!(r < 1.6, "dimensions {d} and {e}: {r:.2} of independent");
             }
         }
+    }
+
+    #[test]
+    fn a_branch_draws_sobol_points_of_its_own_apart_from_the_samples_stream() {
+        // After `branch`, the count restarts and the first two numbers are again a
+        // (0, 8, 2)-net over an aligned run of 256 samples, although the sample's own
+        // stream has already drawn 20 numbers (without the branch they would be numbers
+        // 20 and 21: independent, and no net).
+        let (n, pixel) = (256u64, 7u64);
+        let pts: Vec<(f64, f64)> = (0..n)
+            .map(|s| {
+                let mut r = SampleRng::for_sample(Sampler::Sobol, 2, pixel, s);
+                (0..20).for_each(|_| {
+                    r.f64();
+                });
+                r.branch(1);
+                assert_eq!(r.dimension(), 0);
+                (r.f64(), r.f64())
+            })
+            .collect();
+        for a in 0..=8 {
+            let (nx, ny) = (1u64 << a, 1u64 << (8 - a));
+            let mut seen = vec![false; n as usize];
+            for &(x, y) in &pts {
+                let cell = ((x * nx as f64) as u64 * ny + (y * ny as f64) as u64) as usize;
+                assert!(!seen[cell], "box {nx}x{ny}: two points");
+                seen[cell] = true;
+            }
+        }
+        // No number of the branch is one of the sample's own (the same dimension drawn
+        // twice would correlate the two branches), within and past the Sobol' window.
+        let covered = SOBOL_DIMENSIONS as usize;
+        for s in [0u64, 5, 300] {
+            let own: Vec<u64> = (0..3 * covered)
+                .map(|d| SampleRng::for_sample(Sampler::Sobol, 2, pixel, s).nth(d))
+                .collect();
+            let mut r = SampleRng::for_sample(Sampler::Sobol, 2, pixel, s);
+            r.branch(1);
+            for d in 0..3 * covered {
+                let x = r.next_u64();
+                assert!(
+                    !own.contains(&x),
+                    "sample {s}: the branch's number {d} is the stream's"
+                );
+            }
+        }
+        // The branch's first number and the stream's first are independent: exp(x y) over
+        // them, 256 samples in each of 32 pixels, integrates no worse than independent
+        // numbers do (1.6: as in the test above). Were the branch's first run the
+        // stream's again, x = y: the estimates would tend to the integral of exp(x^2),
+        // 1.46, some 7 times independent's RMSE away.
+        let exact = 1.317_902_151_454_403_8;
+        let iid = (0.105_069_7_f64 / 256.0).sqrt();
+        let se: f64 = (0..32u64)
+            .map(|p| {
+                let est = (0..n)
+                    .map(|s| {
+                        let mut r = SampleRng::for_sample(Sampler::Sobol, 2, p, s);
+                        let x = r.f64();
+                        r.branch(1);
+                        (x * r.f64()).exp()
+                    })
+                    .sum::<f64>()
+                    / n as f64;
+                (est - exact).powi(2)
+            })
+            .sum();
+        let ratio = (se / 32.0).sqrt() / iid;
+        assert!(ratio < 1.6, "{ratio:.2} of independent");
     }
 
     impl SampleRng {

@@ -76,6 +76,73 @@ fn sobol_pixel_errors_stay_within_the_films_estimate() {
 }
 
 #[test]
+fn the_surface_beyond_a_split_camera_segment_draws_sobol_points_too() {
+    // A floor under a uniform sky, seen through a slab of fog that absorbs most of what it
+    // collides with: the camera segment splits, and most of each pixel is the floor's
+    // light (its sky sample and continuation), estimated after the collision branch has
+    // drawn some twenty numbers. Those come from Sobol' points of the branch's own
+    // (SampleRng::branch), so over 8 seeds the pixel means vary far less than the
+    // film's independent-sample variance says: 0.24 of it, against 0.93 when the floor's
+    // numbers followed the collision branch's, independent by then. The empirical
+    // variance has some 450 degrees of freedom (64 pixels, 8 seeds): 0.5 sits more than
+    // 30 of its standard deviations from either figure.
+    let text = |seed: u64| {
+        format!(
+            r#"
+[render]
+width = 8
+height = 8
+spp = 64
+max_depth = 6
+seed = {seed}
+
+[camera]
+eye = [0.0, 1.0, 2.0]
+target = [0.0, 0.0, 0.0]
+fov_y = 10.0
+
+[environment]
+radiance = 1.0
+
+[[material]]
+name = "floor"
+albedo = 0.8
+
+[[object]]
+shape = "plane"
+material = "floor"
+scale = 50.0
+
+[medium]
+density = 0.3
+albedo = 0.05
+bounds = {{ min = [-50.0, -1.0, -50.0], max = [50.0, 1.5, 50.0] }}
+"#
+        )
+    };
+    let renders: Vec<_> = (1..=8)
+        .map(|seed| common::run(&common::scene(&text(seed)), None))
+        .collect();
+    let pixels = renders[0].film.pixels.len();
+    let (mut empirical, mut film) = (0.0, 0.0);
+    for i in 0..pixels {
+        let means: Vec<f64> = renders.iter().map(|r| r.film.pixels[i].mean[0]).collect();
+        let m = means.iter().sum::<f64>() / means.len() as f64;
+        empirical += means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64;
+        film += renders
+            .iter()
+            .map(|r| r.film.pixels[i].var_of_mean()[0])
+            .sum::<f64>()
+            / renders.len() as f64;
+    }
+    let ratio = empirical / film;
+    assert!(
+        ratio < 0.5,
+        "the pixel means vary by {ratio:.3} of the film's independent-sample variance"
+    );
+}
+
+#[test]
 fn the_sampler_key_and_flag_are_read_and_a_wrong_word_names_the_right_ones() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/spot.toml");
