@@ -1660,6 +1660,8 @@ impl<'a, 'r> Path<'a, 'r> {
         let d = self.ray.d.as_dvec3();
         let g = vol.m.g();
         let mut importance = 1.0;
+        // The continuation's numbers from one Sobol' point (math::rng).
+        self.rng.fit_in_run(if mixing.is_some() { 4 } else { 2 });
         let (wi, pdf) = match mixing {
             None => phase::hg_sample(d, g, self.rng.f64(), self.rng.f64()),
             Some(dp) => {
@@ -2004,6 +2006,9 @@ impl<'a, 'r> Path<'a, 'r> {
         // The BSDF's own density of the direction (Russian roulette's importance); 0: the
         // BSDF alone drew it.
         let mut p_own = 0.0;
+        // The continuation's numbers from one Sobol' point (math::rng): which technique
+        // or lobe draws it and its direction, stratified together.
+        self.rng.fit_in_run(if mixing.is_some() { 4 } else { 3 });
         let (wi, f, pdf) = match mixing {
             None => {
                 let u_lobe = self.rng.f32();

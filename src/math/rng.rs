@@ -123,6 +123,22 @@ impl SampleRng {
         self.dim - self.base
     }
 
+    /// Makes the next `n` numbers (at most four) share one run of four: skips to the start
+    /// of the next run if they would straddle two. They then come from one Sobol' point,
+    /// so a choice made of several of them (which technique draws a continuation, and its
+    /// direction) is stratified jointly; numbers that already fit stay where they are,
+    /// with those drawn before them in their run (a collision's distance and the
+    /// direction after it). Each number skipped is never drawn, so estimators stay
+    /// unbiased.
+    #[inline(always)]
+    pub fn fit_in_run(&mut self, n: u64) {
+        debug_assert!(n <= 4);
+        let rel = self.dim - self.base;
+        if (rel & 3) + n > 4 {
+            self.dim = self.base + ((rel + 3) & !3);
+        }
+    }
+
     /// Restarts the stream as branch `b` (at least 1) of the sample: numbers from a range
     /// of dimensions that neither the sample's own stream nor another branch reaches (2^40
     /// each), the first [`SOBOL_DIMENSIONS`] of them from Sobol' runs of the branch's own.
@@ -444,6 +460,48 @@ mod tests {
                 assert!(r < 1.6, "dimensions {d} and {e}: {r:.2} of independent");
             }
         }
+    }
+
+    #[test]
+    fn a_group_fitted_in_a_run_comes_from_one_point_and_a_fitting_one_stays() {
+        // Where the group lands: in place when it fits in what is left of the run, else
+        // at the next run's start.
+        for drawn in 0..9u64 {
+            for n in 1..=4u64 {
+                let mut r = SampleRng::for_sample(Sampler::Sobol, 1, 2, 3);
+                (0..drawn).for_each(|_| {
+                    r.f64();
+                });
+                r.fit_in_run(n);
+                let at = r.dimension();
+                let expect = if drawn % 4 + n <= 4 {
+                    drawn
+                } else {
+                    drawn.div_ceil(4) * 4
+                };
+                assert_eq!(at, expect, "{drawn} drawn, a group of {n}");
+            }
+        }
+        // After three numbers, a pair fitted in a run is a (0, 8, 2)-net over 256 samples;
+        // drawn where it was (numbers 3 and 4, two runs) it is not: independent pairs
+        // fill some 160 of the 256 cells.
+        let cells_filled = |fit: bool| {
+            let mut seen = [false; 256];
+            for s in 0..256u64 {
+                let mut r = SampleRng::for_sample(Sampler::Sobol, 1, 9, s);
+                (0..3).for_each(|_| {
+                    r.f64();
+                });
+                if fit {
+                    r.fit_in_run(2);
+                }
+                let (x, y) = (r.f64(), r.f64());
+                seen[(x * 16.0) as usize * 16 + (y * 16.0) as usize] = true;
+            }
+            seen.iter().filter(|&&c| c).count()
+        };
+        assert_eq!(cells_filled(true), 256);
+        assert!(cells_filled(false) < 220, "{}", cells_filled(false));
     }
 
     #[test]
