@@ -220,8 +220,11 @@ impl Volume<'_> {
     /// Transmittance along a segment (t_max may be infinite).
     #[inline]
     fn tr(&self, o: DVec3, d: DVec3, t_max: f64, rng: &mut SampleRng) -> f64 {
-        self.m
-            .transmittance(o, d, t_max, self.plan.transmittance, &mut || rng.f64())
+        // On the side stream: ratio tracking's count of numbers varies (math::rng).
+        rng.side(|r| {
+            self.m
+                .transmittance(o, d, t_max, self.plan.transmittance, &mut || r.f64())
+        })
     }
 
     /// True when transmittances are the closed form (no noise, `analytic`): then optical
@@ -285,8 +288,11 @@ impl Volume<'_> {
                 None => FreeFlight::Pass,
             };
         }
-        self.m
-            .sample_free_flight(o, d, t_far, self.plan.free_flight, &mut || rng.f64())
+        // On the side stream: delta tracking's count of numbers varies (math::rng).
+        rng.side(|r| {
+            self.m
+                .sample_free_flight(o, d, t_far, self.plan.free_flight, &mut || r.f64())
+        })
     }
 
     /// A collision forced into [0, t_far] (`Medium::sample_collision_in`): (t, the
@@ -782,7 +788,8 @@ impl<'a, 'r> Path<'a, 'r> {
         else {
             return Some(1.0);
         };
-        if self.rng.f32() < p {
+        // On the side stream: the roulette draws only below its scale (math::rng).
+        if self.rng.side(SampleRng::f32) < p {
             Some(1.0 / p)
         } else {
             self.note(|| format!("shadow ray not traced (Russian roulette, p {p})"));

@@ -14,6 +14,13 @@
 //!   every estimator stays unbiased; its error falls faster than 1 / sqrt(spp) wherever
 //!   the integrand is not all noise (the pixel's edges, the first bounce's light).
 //!   Samples from index [`SOBOL_SAMPLES`] on are independent.
+//!
+//! Where a path's numbers fall decides what the points stratify, so the integrator lays
+//! them out (docs/PERFORMANCE.md, "The sampler's dimensions"): [`SampleRng::fit_in_run`]
+//! keeps a continuation's numbers in one run of four; [`SampleRng::branch`] gives the
+//! second branch of a split camera segment a stream and Sobol' runs of its own; and
+//! [`SampleRng::side`] takes the choices whose count of numbers varies (tracking, the
+//! shadow rays' roulette) off the stream, so they do not move the choices after them.
 
 /// A 64-bit finaliser with good avalanche (Pelle Evensen's "moremur").
 #[inline(always)]
@@ -37,6 +44,13 @@ pub enum Sampler {
 /// first vertices' choices (more measured no better: docs/PERFORMANCE.md).
 pub const SOBOL_DIMENSIONS: u32 = 16;
 
+/// The first dimension of a sample's side stream ([`SampleRng::side`]): beyond every
+/// branch's range (2^40 each).
+const SIDE_BASE: u64 = 1 << 62;
+
+/// The side stream's first Sobol' run: apart from every branch's (2^16 runs each).
+const SIDE_RUN_BASE: u32 = 0xFFFE_0000;
+
 /// The sample indices the Sobol' points cover (the crate's 16-bit index).
 pub const SOBOL_SAMPLES: u64 = 1 << 16;
 
@@ -52,6 +66,8 @@ pub struct SampleRng {
     base: u64,
     /// The first Sobol' run of the current branch.
     run_base: u32,
+    /// The side stream's next dimension (`side`).
+    side_dim: u64,
     /// The sample index, bits reversed, as `sobol_burley::parts` takes it.
     sobol_index_rev: u32,
     /// The pixel's scrambling seed.
@@ -74,6 +90,7 @@ impl SampleRng {
             sobol_dims: 0,
             base: 0,
             run_base: 0,
+            side_dim: SIDE_BASE,
             sobol_index_rev: 0,
             sobol_seed: 0,
             run_id: u32::MAX,
@@ -137,6 +154,29 @@ impl SampleRng {
         if (rel & 3) + n > 4 {
             self.dim = self.base + ((rel + 3) & !3);
         }
+    }
+
+    /// Runs `f` on the sample's side stream: numbers from a range of dimensions of their
+    /// own, which the stream's count does not see, the first [`SOBOL_DIMENSIONS`] of them
+    /// from Sobol' runs of their own (as a branch's). For the choices whose count of
+    /// numbers varies from sample to sample (a shadow ray's roulette, which plays only
+    /// below its scale; ratio and delta tracking's steps): drawn from the stream, each
+    /// would move every later choice to another dimension in some samples, so that the
+    /// Sobol' points no longer stratify those choices over the pixel's samples. Every
+    /// number stays uniform and each dimension is drawn once, so estimators stay
+    /// unbiased.
+    #[inline(always)]
+    pub fn side<R>(&mut self, f: impl FnOnce(&mut SampleRng) -> R) -> R {
+        let (dim, base, run_base) = (self.dim, self.base, self.run_base);
+        self.dim = self.side_dim;
+        self.base = SIDE_BASE;
+        self.run_base = SIDE_RUN_BASE;
+        let r = f(self);
+        self.side_dim = self.dim;
+        self.dim = dim;
+        self.base = base;
+        self.run_base = run_base;
+        r
     }
 
     /// Restarts the stream as branch `b` (at least 1) of the sample: numbers from a range
@@ -571,6 +611,61 @@ mod tests {
             .sum();
         let ratio = (se / 32.0).sqrt() / iid;
         assert!(ratio < 1.6, "{ratio:.2} of independent");
+    }
+
+    #[test]
+    fn side_draws_leave_the_stream_as_it_was_and_are_numbers_of_their_own() {
+        // The stream's numbers with side draws between them (a varying count, as tracking
+        // and the roulette draw) are its numbers without, in the sample's stream and in a
+        // branch, within and past the Sobol' window and past the Sobol' samples.
+        for s in [0u64, 7, SOBOL_SAMPLES + 3] {
+            for branch in [None, Some(1)] {
+                let start = || {
+                    let mut r = SampleRng::for_sample(Sampler::Sobol, 3, 5, s);
+                    if let Some(b) = branch {
+                        r.branch(b);
+                    }
+                    r
+                };
+                let plain: Vec<u64> = (0..40).map(|d| start().nth(d)).collect();
+                let (mut r, mut side) = (start(), Vec::new());
+                for d in 0..40u64 {
+                    for _ in 0..d % 3 {
+                        side.push(r.side(|r| r.next_u64()));
+                    }
+                    assert_eq!(r.dimension(), d);
+                    assert_eq!(r.next_u64(), plain[d as usize], "sample {s}, number {d}");
+                }
+                // None of the side's numbers is one of the stream's, and none repeats.
+                let mut seen = side.clone();
+                seen.sort_unstable();
+                seen.dedup();
+                assert_eq!(seen.len(), side.len(), "sample {s}: a side number repeats");
+                assert!(side.iter().all(|x| !plain.contains(x)), "sample {s}");
+            }
+        }
+        // The side's first two numbers over an aligned run of 256 samples are a
+        // (0, 8, 2)-net (Sobol' runs of its own), whatever the stream drew before; after
+        // 20 side numbers they are independent (some 160 of 256 cells filled).
+        let cells_filled = |skip: usize| {
+            let mut seen = [false; 256];
+            for s in 0..256u64 {
+                let mut r = SampleRng::for_sample(Sampler::Sobol, 4, 11, s);
+                (0..(s % 7)).for_each(|_| {
+                    r.f64();
+                });
+                let (x, y) = r.side(|r| {
+                    (0..skip).for_each(|_| {
+                        r.f64();
+                    });
+                    (r.f64(), r.f64())
+                });
+                seen[(x * 16.0) as usize * 16 + (y * 16.0) as usize] = true;
+            }
+            seen.iter().filter(|&&c| c).count()
+        };
+        assert_eq!(cells_filled(0), 256);
+        assert!(cells_filled(20) < 220, "{}", cells_filled(20));
     }
 
     impl SampleRng {
