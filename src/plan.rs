@@ -853,7 +853,7 @@ impl fmt::Display for Plan {
         match self.sampler {
             Sampler::Sobol => writeln!(
                 f,
-                "  samples: the first {SOBOL_DIMENSIONS} numbers of each of the first {SOBOL_SAMPLES} samples of a pixel from its Owen-scrambled Sobol' points (padded: runs of four, each shuffled apart), the rest independent"
+                "  samples: the first {SOBOL_DIMENSIONS} numbers of each of the first {SOBOL_SAMPLES} samples of a pixel from its Owen-scrambled Sobol' points (padded: runs of four, each shuffled apart), the rest independent; the far branch of a split camera segment, and tracking and the shadow rays' roulette (a side stream), draw points of their own"
             )?,
             Sampler::Independent => writeln!(f, "  samples: every number independent")?,
         }
