@@ -69,7 +69,7 @@ struct BenchArgs {
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, medium_split,
-    /// emitter_equiangular, equiangular_phase, sampler, jitter, lit_sphere_sampling, shadow_roulette, march_step); repeat for more. Default: a set per scene.
+    /// emitter_equiangular, equiangular_phase, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.
@@ -199,6 +199,12 @@ struct RenderArgs {
     /// [render] equiangular_phase): auto (on where g != 0), on, off.
     #[arg(long, value_name = "NAME")]
     equiangular_phase: Option<String>,
+    /// Where a collision in a scattering medium takes place along its segment (overrides
+    /// [render] collision_sampling): auto (the mixture where light in the medium is
+    /// gathered by equiangular samples and the density has a closed form), free_flight,
+    /// mixture.
+    #[arg(long, value_name = "NAME")]
+    collision_sampling: Option<String>,
     /// How the numbers of each sample are drawn (overrides [render] sampler): auto (=
     /// sobol), independent, sobol.
     #[arg(long, value_name = "NAME")]
@@ -283,10 +289,10 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 /// The estimator flags, which override the [render] keys of the same names.
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
-        DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES, EQUIANGULAR_PHASE_CHOICES,
-        GUIDING_CHOICES, JITTER_CHOICES, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES,
-        LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES,
-        SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick, shadow_roulette_word,
+        COLLISION_SAMPLING_CHOICES, DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES,
+        EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES, LINE_SAMPLING_CHOICES,
+        LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
+        MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick, shadow_roulette_word,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -325,6 +331,11 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     if let Some(e) = &a.equiangular_phase {
         desc.render.equiangular_phase = pick("--equiangular-phase", e, EQUIANGULAR_PHASE_CHOICES)
             .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(c) = &a.collision_sampling {
+        desc.render.collision_sampling =
+            pick("--collision-sampling", c, COLLISION_SAMPLING_CHOICES)
+                .map_err(anyhow::Error::msg)?;
     }
     if let Some(x) = &a.sampler {
         desc.render.sampler = pick("--sampler", x, SAMPLER_CHOICES).map_err(anyhow::Error::msg)?;

@@ -13,9 +13,10 @@ use crate::math::rng::{SOBOL_DIMENSIONS, SOBOL_SAMPLES, Sampler};
 use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
-    DirectionSamplingChoice, EmitterEquiangularChoice, EquiangularPhaseChoice, GuidingChoice,
-    JitterChoice, LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
-    MediumSamplingChoice, MediumSplitChoice, SHADOW_ROULETTE, TransmittanceChoice,
+    CollisionSamplingChoice, DirectionSamplingChoice, EmitterEquiangularChoice,
+    EquiangularPhaseChoice, GuidingChoice, JitterChoice, LineSamplingChoice,
+    LitSphereSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
+    SHADOW_ROULETTE, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -64,6 +65,9 @@ pub struct MediumPlan {
     /// medium::equiangular): its g, 0 for plain equiangular sampling, and the set-up's
     /// constants of it.
     pub equiangular: crate::medium::equiangular::Kernel,
+    /// The share of a collision's place drawn from the lights' equiangular set-ups on its
+    /// segment (`collision_sampling`; integrator::path): 0 for free flight's alone.
+    pub collision_mix: f64,
 }
 
 /// How paths continue at scattering events when the mixture is on: the BSDF or phase
@@ -246,6 +250,15 @@ impl Plan {
                     split,
                     split_camera: split && closed,
                     scatters,
+                    collision_mix: collision_mix(
+                        r.collision_sampling,
+                        sampling,
+                        free_flight,
+                        scatters,
+                        scene,
+                        &lights,
+                        &mut notes,
+                    ),
                     equiangular: crate::medium::equiangular::Kernel::new(
                         match r.equiangular_phase {
                             EquiangularPhaseChoice::Off => 0.0,
@@ -285,6 +298,44 @@ impl Plan {
             ) as f32,
             notes,
         }
+    }
+}
+
+/// The share of a collision's place that equiangular samples about the lights draw
+/// (`collision_sampling = "auto"` and `"mixture"`). Measured by equal-sample MSE, 8 seeds
+/// (docs/PERFORMANCE.md, "Collisions placed near the lights"): 0.5 to 0.9 all gain, 0.7
+/// the most on three lights in fog.
+pub const COLLISION_MIX: f64 = 0.7;
+
+/// `collision_sampling`'s plan: the share of [`COLLISION_MIX`] where the mixture can run
+/// (free flight by the closed form, a light that equiangular samples can aim at), 0
+/// elsewhere; "auto" also wants the lights gathered by equiangular samples alone (with
+/// `medium_sampling = "mis"` the collision's own light samples would be weighted against
+/// free flight's density).
+fn collision_mix(
+    choice: CollisionSamplingChoice,
+    sampling: DistanceSampling,
+    free_flight: FreeFlightMethod,
+    scatters: bool,
+    scene: &Scene,
+    lights: &[usize],
+    notes: &mut Vec<String>,
+) -> f64 {
+    let aimable = lights
+        .iter()
+        .any(|&i| !matches!(scene.lights[i], crate::light::Light::Directional(_)));
+    let can = scatters && free_flight == FreeFlightMethod::ClosedForm && aimable;
+    match choice {
+        CollisionSamplingChoice::FreeFlight => 0.0,
+        CollisionSamplingChoice::Mixture if !can => {
+            notes.push("collision_sampling = \"mixture\" needs free flight by the closed form (no noise, analytic transmittance) and a point, spot or line light: free flight instead".into());
+            0.0
+        }
+        CollisionSamplingChoice::Mixture => COLLISION_MIX,
+        CollisionSamplingChoice::Auto if can && sampling == DistanceSampling::Equiangular => {
+            COLLISION_MIX
+        }
+        CollisionSamplingChoice::Auto => 0.0,
     }
 }
 
@@ -779,7 +830,7 @@ impl fmt::Display for Plan {
         match &self.medium {
             Some(m) => writeln!(
                 f,
-                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}{}, {}",
+                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}{}, {}{}",
                 m.transmittance,
                 m.free_flight,
                 m.sampling,
@@ -796,6 +847,15 @@ impl fmt::Display for Plan {
                     "collisions forced where nothing lies beyond (no split: no closed form)"
                 } else {
                     "free flight chooses collision or passage"
+                },
+                if m.collision_mix > 0.0 {
+                    format!(
+                        "; a collision's place: free flight's {:.2}, equiangular about the lights {:.2} (one-sample balance heuristic)",
+                        1.0 - m.collision_mix,
+                        m.collision_mix
+                    )
+                } else {
+                    String::new()
                 }
             )?,
             None => writeln!(f, "  medium: none")?,

@@ -473,7 +473,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} sampler={:?} jitter={} shadow_roulette={}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
         r.width,
         r.height,
         r.spp,
@@ -496,6 +496,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         } else {
             "on"
         },
+        r.collision_sampling,
         // Resolved, so that "auto" and "sobol" shards (the same numbers) merge.
         r.sampler(),
         // Resolved: "auto" and "lights" draw the same jitter.

@@ -954,9 +954,33 @@ impl<'a, 'r> Path<'a, 'r> {
                 return self.forced_collision(vol, t_far, false);
             }
         }
-        let flight = vol.free_flight(self.seg.as_ref(), (o, d, t_far), self.rng);
-        let FreeFlight::Scatter { t } = flight else {
-            return Next::Reach;
+        let mixed_total = self.seg.and_then(|s| s.tau_total()).filter(|_| {
+            vol.plan.collision_mix > 0.0 && vol.plan.free_flight == FreeFlightMethod::ClosedForm
+        });
+        let t = if let Some(total) = mixed_total {
+            // Free flight's choice between a collision and what lies beyond, by the
+            // closed form; the collision's place from the mixture (place_collision).
+            let u = self.rng.f64();
+            let p_collide = -(-total).exp_m1();
+            if !(u < p_collide) {
+                return Next::Reach;
+            }
+            if self.events >= self.plan.max_depth {
+                return Next::End;
+            }
+            let Some((t, _, ratio)) = self.place_collision(vol, (o, d, t_far), u / p_collide)
+            else {
+                return Next::Reach;
+            };
+            self.beta *= ratio as f32;
+            self.note(|| format!("collision placed at t={t} (mixture weight {ratio})"));
+            t
+        } else {
+            let flight = vol.free_flight(self.seg.as_ref(), (o, d, t_far), self.rng);
+            let FreeFlight::Scatter { t } = flight else {
+                return Next::Reach;
+            };
+            t
         };
         if self.events >= self.plan.max_depth {
             // The last event was spent: the ray could only have gone on to the environment.
@@ -974,10 +998,13 @@ impl<'a, 'r> Path<'a, 'r> {
         let (o, d) = (self.ray.o.as_dvec3(), self.ray.d.as_dvec3());
         let u = self.rng.f64();
         let t = if vol.m.has_closed_form() {
-            let Some((t, p_collide)) = vol.collision_in(self.seg.as_ref(), (o, d, t_far), u) else {
+            let Some((t, p_collide, ratio)) = self.place_collision(vol, (o, d, t_far), u) else {
                 return Next::End;
             };
-            self.beta *= p_collide as f32;
+            self.beta *= (p_collide * ratio) as f32;
+            if ratio != 1.0 {
+                self.note(|| format!("collision placed at t={t} (mixture weight {ratio})"));
+            }
             if split {
                 self.split_w *= p_collide as f32;
             }
@@ -990,6 +1017,52 @@ impl<'a, 'r> Path<'a, 'r> {
             t
         };
         self.medium_event(vol, t_far, t)
+    }
+
+    /// The place of a collision known to happen on the current segment [0, t_far] (a
+    /// medium with a closed form), from one uniform `u`: free flight's place, conditional
+    /// on colliding there, for `u` below 1 - `collision_mix`, else an equiangular sample
+    /// about one of the lights that can reach the segment, each as likely. Returns (t, the
+    /// probability of colliding on the segment, free flight's conditional density at t
+    /// over the mixture's: the one-sample balance heuristic's weight).
+    #[inline]
+    fn place_collision(
+        &self,
+        vol: Volume<'a>,
+        (o, d, t_far): (DVec3, DVec3, f64),
+        u: f64,
+    ) -> Option<(f64, f64, f64)> {
+        let mix = vol.plan.collision_mix;
+        let (Some(seg), true) = (self.seg, mix > 0.0) else {
+            return vol
+                .collision_in(self.seg.as_ref(), (o, d, t_far), u)
+                .map(|(t, p)| (t, p, 1.0));
+        };
+        let Some(total) = seg.tau_total() else {
+            return vol
+                .collision_in(Some(&seg), (o, d, t_far), u)
+                .map(|(t, p)| (t, p, 1.0));
+        };
+        // Each light's set-up for the collision: a spot's about its apex over the whole
+        // segment (beside its beam, near the apex, light scattered once is as bright as
+        // inside it), the others' those of the segment's in-scattering.
+        let mut sus: SmallVec<[equiangular::Setup; 8]> = SmallVec::new();
+        let clip = vol.m.clip(o, d, t_far);
+        let along = equiangular::Along::new(o, d);
+        for (k, &li) in self.plan.lights.iter().enumerate() {
+            let su = match (&self.scene.lights[li], clip, along.as_ref()) {
+                (Light::Spot(sp), Some((t0, t1)), Some(along)) => equiangular::Setup::along(
+                    along,
+                    t0,
+                    t1,
+                    sp.position.as_dvec3(),
+                    &vol.plan.equiangular,
+                ),
+                _ => self.eq_su.get(k).copied().flatten(),
+            };
+            sus.extend(su);
+        }
+        mixed_collision(&vol, &seg, total, (o, d, t_far), &sus, u)
     }
 
     /// Whether a collision on the current segment could add anything: a continuation
@@ -2249,6 +2322,51 @@ fn clip_to_ball(o: DVec3, d: DVec3, c: DVec3, r: f64) -> Option<(f64, f64)> {
     Some((-b - s, -b + s))
 }
 
+/// A collision's place on a segment where one is known to happen, from one uniform `u`:
+/// free flight's place (conditional on colliding in [0, t_far]; `collision_in`) for `u`
+/// below 1 - `collision_mix`, else an equiangular sample from one of `sus`, each as likely.
+/// Returns (t, the probability 1 - exp(-total) of colliding on the segment, free flight's
+/// conditional density at t over the mixture's: the one-sample balance heuristic's
+/// weight, at most 1 / (1 - `collision_mix`)). Every technique's density is evaluated
+/// whichever drew t, so the weighted place has free flight's expectation.
+#[inline]
+fn mixed_collision(
+    vol: &Volume,
+    seg: &Passage,
+    total: f64,
+    (o, d, t_far): (DVec3, DVec3, f64),
+    sus: &[equiangular::Setup],
+    u: f64,
+) -> Option<(f64, f64, f64)> {
+    let mix = vol.plan.collision_mix;
+    let n = sus.len();
+    if n == 0 || !(mix > 0.0) {
+        return vol
+            .collision_in(Some(seg), (o, d, t_far), u)
+            .map(|(t, p)| (t, p, 1.0));
+    }
+    let alpha = 1.0 - mix;
+    let (t, p_collide) = if u < alpha {
+        vol.collision_in(Some(seg), (o, d, t_far), u / alpha)?
+    } else {
+        let v = (u - alpha) / mix * n as f64;
+        let k = (v as usize).min(n - 1);
+        let u = (v - k as f64).clamp(0.0, 1.0 - f64::EPSILON / 2.0);
+        let p_collide = -(-total).exp_m1();
+        if !(p_collide > 0.0) {
+            return None;
+        }
+        (sus[k].sample(u).0, p_collide)
+    };
+    let ff = match seg.at(t) {
+        Some((sigma, tau)) => sigma * d.length() * (-tau).exp(),
+        None => vol.m.free_flight_pdf(o, d, t_far, t),
+    } / p_collide;
+    let eq = sus.iter().map(|su| su.pdf(t)).sum::<f64>() / n as f64;
+    let ratio = ff / (alpha * ff + mix * eq);
+    ratio.is_finite().then_some((t, p_collide, ratio))
+}
+
 /// The light as seen from p when the technique chose the emitting point `aim`: for a line
 /// light, the point `aim` as an emitter of the intensity per metre (the aim's pdf divides
 /// elsewhere); for point and spot lights, their own sample.
@@ -2275,7 +2393,101 @@ fn aim_sample(light: &Light, p: Vec3, aim: Vec3) -> Option<crate::light::LightSa
 
 #[cfg(test)]
 mod tests {
-    use super::{roulette_probability, survival};
+    use super::{Volume, mixed_collision, roulette_probability, survival};
+    use crate::math::rng::SampleRng;
+    use crate::medium::equiangular::{Kernel, Setup};
+    use crate::medium::{FreeFlightMethod, Medium, TransmittanceEstimator};
+    use crate::plan::{DistanceSampling, MediumPlan};
+    use glam::DVec3;
+
+    #[test]
+    fn a_collision_placed_by_the_mixture_has_free_flights_distribution() {
+        // Per bin of t, the mean of the weight times the bin's indicator must be free
+        // flight's probability of the bin given a collision on [0, t_far]: in uniform fog
+        // (e^{-sigma a} - e^{-sigma b}) / (1 - e^{-sigma t_far}) in closed form, in height
+        // fog from the passage's optical depths. Two lights, one next to the ray (its
+        // samples crowd there), one whose set-up covers part of the segment; 400k draws,
+        // z-scores with the draws' own variance. Weighted 1, as free flight's own places
+        // are, the first bin comes out 75 standard errors low.
+        let albedo = DVec3::splat(0.8);
+        let (o, d) = (
+            DVec3::new(0.0, 1.0, 0.0),
+            DVec3::new(1.0, 0.1, 0.0).normalize(),
+        );
+        let t_far = 6.0;
+        for (name, m, g) in [
+            (
+                "uniform",
+                Medium::new(0.4, 0.0, 0.0, albedo, 0.0, None, None),
+                0.0,
+            ),
+            (
+                "height",
+                Medium::new(0.7, 0.6, 0.0, albedo, 0.3, None, None),
+                0.3,
+            ),
+        ] {
+            for mix in [0.0, 0.3, 0.7] {
+                let plan = MediumPlan {
+                    transmittance: TransmittanceEstimator::Analytic,
+                    free_flight: FreeFlightMethod::ClosedForm,
+                    sampling: DistanceSampling::Equiangular,
+                    split: true,
+                    split_camera: true,
+                    scatters: true,
+                    equiangular: Kernel::new(g),
+                    collision_mix: mix,
+                };
+                let vol = Volume { m: &m, plan };
+                let seg = m.passage(o, d, t_far).unwrap();
+                let total = seg.tau_total().unwrap();
+                let sus = [
+                    Setup::new(o, d, 0.0, t_far, DVec3::new(2.0, 1.25, 0.03), g).unwrap(),
+                    Setup::new(o, d, 1.0, 4.0, DVec3::new(5.0, 3.0, 1.0), g).unwrap(),
+                ];
+                let tau = |t: f64| match name {
+                    "uniform" => 0.4 * t,
+                    _ => seg.at(t).unwrap().1,
+                };
+                let bins = 24;
+                let edge = |k: usize| t_far * k as f64 / bins as f64;
+                let want: Vec<f64> = (0..bins)
+                    .map(|k| {
+                        ((-tau(edge(k))).exp() - (-tau(edge(k + 1))).exp()) / (-(-total).exp_m1())
+                    })
+                    .collect();
+                let n = 400_000;
+                let (mut sum, mut sq) = (vec![0.0; bins], vec![0.0; bins]);
+                let mut rng = SampleRng::new(11, 0, 0);
+                for _ in 0..n {
+                    let (t, p_collide, w) =
+                        mixed_collision(&vol, &seg, total, (o, d, t_far), &sus, rng.f64()).unwrap();
+                    assert!((0.0..=t_far).contains(&t), "{name} {mix}: t {t}");
+                    assert!((p_collide + (-total).exp_m1()).abs() < 1e-15);
+                    assert!(
+                        w > 0.0 && w <= 1.0 / (1.0 - mix) + 1e-9,
+                        "{name} {mix}: {w}"
+                    );
+                    if mix == 0.0 {
+                        assert_eq!(w, 1.0);
+                    }
+                    let k = ((t / t_far * bins as f64) as usize).min(bins - 1);
+                    sum[k] += w;
+                    sq[k] += w * w;
+                }
+                for k in 0..bins {
+                    let mean = sum[k] / n as f64;
+                    let var = (sq[k] / n as f64 - mean * mean) / n as f64;
+                    let z = (mean - want[k]) / var.max(1e-30).sqrt();
+                    assert!(
+                        z.abs() < 4.5,
+                        "{name} mix {mix} bin {k}: {mean} against {} (z {z:.2})",
+                        want[k]
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn a_surviving_paths_throughput_is_at_most_the_split_weight_over_the_importance() {

@@ -42,9 +42,10 @@ pub use media::{MediumDesc, NoiseDesc};
 pub use objects::{ObjectDesc, ShapeDesc};
 pub use raster::{FogChoice, GammaDesc, HeightFogChoice, RasterDesc, RasterLineLight};
 pub use render::{
-    DIRECTION_SAMPLING_CHOICES, DirectionSamplingChoice, EMITTER_EQUIANGULAR_CHOICES,
-    EQUIANGULAR_PHASE_CHOICES, EmitterEquiangularChoice, EquiangularPhaseChoice, GUIDING_CHOICES,
-    GuidingChoice, IntegratorKind, JITTER_CHOICES, JitterChoice, LINE_SAMPLING_CHOICES,
+    COLLISION_SAMPLING_CHOICES, CollisionSamplingChoice, DIRECTION_SAMPLING_CHOICES,
+    DirectionSamplingChoice, EMITTER_EQUIANGULAR_CHOICES, EQUIANGULAR_PHASE_CHOICES,
+    EmitterEquiangularChoice, EquiangularPhaseChoice, GUIDING_CHOICES, GuidingChoice,
+    IntegratorKind, JITTER_CHOICES, JitterChoice, LINE_SAMPLING_CHOICES,
     LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LineSamplingChoice,
     LitSphereSamplingChoice, LitSurfaceSamplingChoice, MEDIUM_SAMPLING_CHOICES,
     MEDIUM_SPLIT_CHOICES, MediumSamplingChoice, MediumSplitChoice, RenderDesc, SAMPLER_CHOICES,

@@ -135,6 +135,20 @@ pub enum EquiangularPhaseChoice {
     Off,
 }
 
+/// Where a collision in a scattering medium takes place along its segment
+/// (integrator::path, `place_collision`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CollisionSamplingChoice {
+    /// The mixture where it can be used: a medium with a closed form whose light is
+    /// gathered by equiangular samples; free flight elsewhere.
+    Auto,
+    /// Free flight's place alone (the density's `sigma_t T(t)`).
+    FreeFlight,
+    /// Free flight's place or an equiangular sample about one of the lights that reach the
+    /// segment, weighted by the one-sample balance heuristic.
+    Mixture,
+}
+
 /// The words of `transmittance` and what they mean.
 pub const TRANSMITTANCE_CHOICES: &[(&str, TransmittanceChoice)] = &[
     ("auto", TransmittanceChoice::Auto),
@@ -215,6 +229,13 @@ pub const EMITTER_EQUIANGULAR_CHOICES: &[(&str, EmitterEquiangularChoice)] = &[
     ("off", EmitterEquiangularChoice::Off),
 ];
 
+/// The words of `collision_sampling` and what they mean.
+pub const COLLISION_SAMPLING_CHOICES: &[(&str, CollisionSamplingChoice)] = &[
+    ("auto", CollisionSamplingChoice::Auto),
+    ("free_flight", CollisionSamplingChoice::FreeFlight),
+    ("mixture", CollisionSamplingChoice::Mixture),
+];
+
 /// The words of `equiangular_phase` and what they mean.
 pub const EQUIANGULAR_PHASE_CHOICES: &[(&str, EquiangularPhaseChoice)] = &[
     ("auto", EquiangularPhaseChoice::Auto),
@@ -255,6 +276,7 @@ pub struct RenderDesc {
     pub medium_split: MediumSplitChoice,
     pub emitter_equiangular: EmitterEquiangularChoice,
     pub equiangular_phase: EquiangularPhaseChoice,
+    pub collision_sampling: CollisionSamplingChoice,
     pub sampler: SamplerChoice,
     pub jitter: JitterChoice,
     pub lit_sphere_sampling: LitSphereSamplingChoice,
@@ -295,6 +317,7 @@ impl Default for RenderDesc {
             medium_split: MediumSplitChoice::Auto,
             emitter_equiangular: EmitterEquiangularChoice::Auto,
             equiangular_phase: EquiangularPhaseChoice::Auto,
+            collision_sampling: CollisionSamplingChoice::Auto,
             sampler: SamplerChoice::Auto,
             jitter: JitterChoice::Auto,
             lit_sphere_sampling: LitSphereSamplingChoice::Auto,
@@ -347,6 +370,7 @@ const RENDER_KEYS: &[&str] = &[
     "medium_split",
     "emitter_equiangular",
     "equiangular_phase",
+    "collision_sampling",
     "sampler",
     "jitter",
     "lit_sphere_sampling",
@@ -398,6 +422,11 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             "equiangular_phase",
             d.equiangular_phase,
             EQUIANGULAR_PHASE_CHOICES,
+        )?,
+        collision_sampling: t.choice(
+            "collision_sampling",
+            d.collision_sampling,
+            COLLISION_SAMPLING_CHOICES,
         )?,
         sampler: t.choice("sampler", d.sampler, SAMPLER_CHOICES)?,
         jitter: t.choice("jitter", d.jitter, JITTER_CHOICES)?,
