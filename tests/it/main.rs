@@ -8,6 +8,7 @@ mod common;
 
 mod adaptive;
 mod bad_input;
+mod collisions;
 mod compare;
 mod diagnose;
 mod directions;
