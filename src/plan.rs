@@ -120,6 +120,10 @@ pub struct Plan {
     /// fraction of a sample's largest contribution below which a light sample's shadow ray
     /// is traced with probability in proportion; 0: every one traced.
     pub shadow_roulette: f32,
+    /// The lights whose equiangular samples place collisions (`collision_sampling`;
+    /// integrator::path `place_collision`), as positions in `lights`; empty where free
+    /// flight alone places them.
+    pub collision_lights: Vec<usize>,
     /// How each sample's numbers are drawn (`sampler`; read by render::camera_sample from
     /// the scene, recorded here for `render -v`).
     pub sampler: Sampler,
@@ -192,7 +196,7 @@ impl Plan {
             LineSamplingChoice::SolidAngle | LineSamplingChoice::Auto => LineSampling::SolidAngle,
         };
 
-        let medium = match &scene.volume {
+        let mut medium = match &scene.volume {
             None => {
                 notes.push("no medium: no medium code runs".into());
                 None
@@ -250,15 +254,7 @@ impl Plan {
                     split,
                     split_camera: split && closed,
                     scatters,
-                    collision_mix: collision_mix(
-                        r.collision_sampling,
-                        sampling,
-                        free_flight,
-                        scatters,
-                        scene,
-                        &lights,
-                        &mut notes,
-                    ),
+                    collision_mix: 0.0,
                     equiangular: crate::medium::equiangular::Kernel::new(
                         match r.equiangular_phase {
                             EquiangularPhaseChoice::Off => 0.0,
@@ -271,11 +267,23 @@ impl Plan {
             }
         };
         let direction = direction_plan(scene, &lights, medium.as_ref(), &mut notes);
+        let collision_lights = match medium.as_mut() {
+            Some(m) => collision_plan(
+                r.collision_sampling,
+                m,
+                direction.as_ref(),
+                scene,
+                &lights,
+                &mut notes,
+            ),
+            None => Vec::new(),
+        };
         let emitter_equiangular =
             emitter_equiangular_plan(scene, emitters, medium.as_ref(), &mut notes);
         let guide_training = guide_training(scene, &lights, medium.as_ref(), &mut notes);
         let poles = jitter_plan(scene, &lights, medium.as_ref());
         Plan {
+            collision_lights,
             poles,
             guide_training,
             max_depth: r.max_depth,
@@ -307,36 +315,50 @@ impl Plan {
 /// the most on three lights in fog.
 pub const COLLISION_MIX: f64 = 0.7;
 
-/// `collision_sampling`'s plan: the share of [`COLLISION_MIX`] where the mixture can run
-/// (free flight by the closed form, a light that equiangular samples can aim at), 0
-/// elsewhere; "auto" also wants the lights gathered by equiangular samples alone (with
-/// `medium_sampling = "mis"` the collision's own light samples would be weighted against
-/// free flight's density).
-fn collision_mix(
+/// `collision_sampling`'s plan: sets the medium's share of [`COLLISION_MIX`] where the
+/// mixture runs, and returns the positions in `lights` of the lights whose equiangular
+/// samples place collisions. `"mixture"`: every point, spot and line light, where free
+/// flight has the closed form. `"auto"`: the lights the direction mixture aims at (in or
+/// near fog of optical depth >= 0.4 at the light), where the lights' in-scattering is
+/// equiangular samples alone (with `medium_sampling = "mis"` a collision gathers light
+/// itself, weighted against free flight's density). Measured: thin fog at the light (the
+/// showcase, spot_height_fog) lost 8% to 9% in time to the same error with every light
+/// placing collisions (docs/PERFORMANCE.md).
+fn collision_plan(
     choice: CollisionSamplingChoice,
-    sampling: DistanceSampling,
-    free_flight: FreeFlightMethod,
-    scatters: bool,
+    m: &mut MediumPlan,
+    direction: Option<&DirectionPlan>,
     scene: &Scene,
     lights: &[usize],
     notes: &mut Vec<String>,
-) -> f64 {
-    let aimable = lights
-        .iter()
-        .any(|&i| !matches!(scene.lights[i], crate::light::Light::Directional(_)));
-    let can = scatters && free_flight == FreeFlightMethod::ClosedForm && aimable;
-    match choice {
-        CollisionSamplingChoice::FreeFlight => 0.0,
-        CollisionSamplingChoice::Mixture if !can => {
-            notes.push("collision_sampling = \"mixture\" needs free flight by the closed form (no noise, analytic transmittance) and a point, spot or line light: free flight instead".into());
-            0.0
+) -> Vec<usize> {
+    let aimable = |i: usize| !matches!(scene.lights[i], crate::light::Light::Directional(_));
+    let can = m.scatters && m.free_flight == FreeFlightMethod::ClosedForm;
+    let chosen: Vec<usize> = match choice {
+        CollisionSamplingChoice::FreeFlight => Vec::new(),
+        CollisionSamplingChoice::Mixture => {
+            let all: Vec<usize> = (0..lights.len()).filter(|&k| aimable(lights[k])).collect();
+            if !can || all.is_empty() {
+                notes.push("collision_sampling = \"mixture\" needs free flight by the closed form (no noise, analytic transmittance) and a point, spot or line light: free flight instead".into());
+                Vec::new()
+            } else {
+                all
+            }
         }
-        CollisionSamplingChoice::Mixture => COLLISION_MIX,
-        CollisionSamplingChoice::Auto if can && sampling == DistanceSampling::Equiangular => {
-            COLLISION_MIX
+        CollisionSamplingChoice::Auto if can && m.sampling == DistanceSampling::Equiangular => {
+            let aimed = direction.map_or(&[][..], |d| &d.lights[..]);
+            (0..lights.len())
+                .filter(|&k| aimable(lights[k]) && aimed.contains(&lights[k]))
+                .collect()
         }
-        CollisionSamplingChoice::Auto => 0.0,
-    }
+        CollisionSamplingChoice::Auto => Vec::new(),
+    };
+    m.collision_mix = if chosen.is_empty() {
+        0.0
+    } else {
+        COLLISION_MIX
+    };
+    chosen
 }
 
 /// The pixel jitter: with `jitter = "auto"` or `"lights"`, drawn about the images of the
@@ -850,8 +872,12 @@ impl fmt::Display for Plan {
                 },
                 if m.collision_mix > 0.0 {
                     format!(
-                        "; a collision's place: free flight's {:.2}, equiangular about the lights {:.2} (one-sample balance heuristic)",
+                        "; a collision's place: free flight's {:.2}, equiangular about lights {:?} {:.2} (one-sample balance heuristic)",
                         1.0 - m.collision_mix,
+                        self.collision_lights
+                            .iter()
+                            .map(|&k| self.lights[k])
+                            .collect::<Vec<_>>(),
                         m.collision_mix
                     )
                 } else {

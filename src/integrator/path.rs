@@ -1049,8 +1049,12 @@ impl<'a, 'r> Path<'a, 'r> {
         let mut sus: SmallVec<[equiangular::Setup; 8]> = SmallVec::new();
         let clip = vol.m.clip(o, d, t_far);
         let along = equiangular::Along::new(o, d);
-        for (k, &li) in self.plan.lights.iter().enumerate() {
-            let su = match (&self.scene.lights[li], clip, along.as_ref()) {
+        for &k in &self.plan.collision_lights {
+            let su = match (
+                &self.scene.lights[self.plan.lights[k]],
+                clip,
+                along.as_ref(),
+            ) {
                 (Light::Spot(sp), Some((t0, t1)), Some(along)) => equiangular::Setup::along(
                     along,
                     t0,

@@ -87,7 +87,8 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
         assert_eq!(code, Some(0), "{args:?}: {text}");
         text
     };
-    let mixture = "a collision's place: free flight's 0.30, equiangular about the lights 0.70";
+    let mixture =
+        "a collision's place: free flight's 0.30, equiangular about lights [0, 1, 2] 0.70";
     assert!(verbose(scene, &[], "a").contains(mixture));
     assert!(verbose(scene, &["--collision-sampling", "mixture"], "b").contains(mixture));
     assert!(
@@ -139,6 +140,12 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
             && out.contains("\"mixture\""),
         "{out}"
     );
+    // The showcase's lights sit in thin fog (the direction mixture aims at none of them):
+    // "auto" leaves the collisions to free flight, "mixture" takes all three.
+    let showcase = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/showcase.toml");
+    let showcase = showcase.to_str().unwrap();
+    assert!(!verbose(showcase, &[], "s1").contains("a collision's place"));
+    assert!(verbose(showcase, &["--collision-sampling", "mixture"], "s2").contains(mixture));
     // No light that equiangular samples aim at: free flight alone.
     common::cli::write_file(
         dir.path(),
