@@ -34,6 +34,7 @@ fn images_with_collisions_placed_near_the_lights_equal_free_flights() {
         ("bench/three_lights_fog", 128),
         ("bench/point_uniform_fog", 128),
         ("bench/spot_height_fog", 256),
+        ("gltf_in_fog", 64),
     ] {
         let free = render(name, FreeFlight, (40, 30), spp, 41);
         let mixed = render(name, Mixture, (40, 30), spp, 42);
@@ -44,6 +45,33 @@ fn images_with_collisions_placed_near_the_lights_equal_free_flights() {
             4.5,
         ));
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn beside_emitting_surfaces_the_mixture_keeps_the_image() {
+    // scenes/emitter_fog.toml with a point light in its fog: the emitters' equiangular
+    // samples and the collision's next-event estimation of them are weighted against free
+    // flight's density at the collision, whichever technique placed it.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/emitter_fog.toml");
+    let text = std::fs::read_to_string(path).unwrap()
+        + "\n[[light]]\nkind = \"point\"\nposition = [0.6, 1.0, 0.4]\nintensity = 3.0\n";
+    let render = |choice: &str, seed: u64| {
+        let text = text.replace(
+            "max_depth = 3",
+            &format!("max_depth = 3\nsampler = \"independent\"\ncollision_sampling = \"{choice}\"\nemitter_equiangular = \"on\"\nseed = {seed}"),
+        );
+        let mut desc = common::desc(&text);
+        (desc.render.width, desc.render.height, desc.render.spp) = (40, 30, 256);
+        common::run(&verity::Scene::build(&desc).unwrap(), None)
+    };
+    let (free, mixed) = (render("free_flight", 51), render("mixture", 52));
+    let failures = common::block_departures(
+        "emitter_fog with a point light, collision_sampling mixture against free_flight,",
+        &common::blocks(&free, 4),
+        &common::blocks(&mixed, 4),
+        4.5,
+    );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
