@@ -146,7 +146,7 @@ pub struct RenderResult {
 /// The integrator a scene's `integrator` key chooses, with its per-scene decisions.
 #[derive(Clone, Debug)]
 pub enum Settings {
-    Path(Plan),
+    Path(Box<Plan>),
     Raster(RasterSettings),
 }
 
@@ -154,7 +154,7 @@ impl Settings {
     /// The settings of the scene's integrator (the plan; no guide trained yet).
     pub fn of(scene: &Scene) -> Settings {
         match scene.render.integrator {
-            IntegratorKind::Path => Settings::Path(Plan::of(scene)),
+            IntegratorKind::Path => Settings::Path(Box::new(Plan::of(scene))),
             IntegratorKind::Raster => Settings::Raster(RasterSettings::of(scene)),
         }
     }

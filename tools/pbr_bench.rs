@@ -40,7 +40,7 @@ struct Config {
 
 /// Renders samples [s0, s1) of every pixel into `film`; returns (seconds, rays).
 fn render_range(c: &Config, film: &mut Film, s0: u64, s1: u64) -> (f64, u64) {
-    let settings = Settings::Path(c.plan.clone());
+    let settings = Settings::Path(Box::new(c.plan.clone()));
     let w = c.scene.render.width as usize;
     let rays = AtomicU64::new(0);
     let t = Instant::now();

@@ -21,7 +21,6 @@ use serde::Serialize;
 
 use crate::film::Film;
 use crate::integrator::path::Counters;
-use crate::plan::Plan;
 use crate::render::{RenderControl, RenderOptions, Settings, render_with, sample_pixel};
 use crate::scene::desc::{LightDesc, MaterialDesc, MediumDesc, ObjectDesc, ShapeDesc};
 use crate::{Scene, SceneDesc};
@@ -309,10 +308,7 @@ pub fn measure(
     let with_rr = Variant::new("roulette from event 3", &deep)?;
     let mut no_rr = Variant::new("no roulette", &deep)?;
     if let Settings::Path(p) = &mut no_rr.settings {
-        *p = Plan {
-            rr_start: u32::MAX,
-            ..p.clone()
-        };
+        p.rr_start = u32::MAX;
     }
     let (mut row, fa, fb) = pair(
         "Russian roulette",
