@@ -1045,27 +1045,34 @@ impl<'a, 'r> Path<'a, 'r> {
         };
         // Each light's set-up for the collision: a spot's about its apex over the whole
         // segment (beside its beam, near the apex, light scattered once is as bright as
-        // inside it), the others' those of the segment's in-scattering.
-        let mut sus: SmallVec<[equiangular::Setup; 8]> = SmallVec::new();
+        // inside it), the others' those of the segment's in-scattering. The spots' are
+        // made first, then referenced with the others' (a set-up is 96 bytes: copied into
+        // a list of eight, each was a call to memcpy).
         let clip = vol.m.clip(o, d, t_far);
         let along = equiangular::Along::new(o, d);
-        for &k in &self.plan.collision_lights {
-            let su = match (
-                &self.scene.lights[self.plan.lights[k]],
-                clip,
-                along.as_ref(),
-            ) {
-                (Light::Spot(sp), Some((t0, t1)), Some(along)) => equiangular::Setup::along(
-                    along,
-                    t0,
-                    t1,
-                    sp.position.as_dvec3(),
-                    &vol.plan.equiangular,
-                ),
-                _ => self.eq_su.get(k).copied().flatten(),
-            };
-            sus.extend(su);
+        let is_spot = |k: usize| matches!(self.scene.lights[self.plan.lights[k]], Light::Spot(_));
+        let mut apexes: SmallVec<[equiangular::Setup; 2]> = SmallVec::new();
+        if let (Some((t0, t1)), Some(along)) = (clip, along.as_ref()) {
+            for &k in &self.plan.collision_lights {
+                if let Light::Spot(sp) = &self.scene.lights[self.plan.lights[k]] {
+                    apexes.extend(equiangular::Setup::along(
+                        along,
+                        t0,
+                        t1,
+                        sp.position.as_dvec3(),
+                        &vol.plan.equiangular,
+                    ));
+                }
+            }
         }
+        let sus: SmallVec<[&equiangular::Setup; 8]> = self
+            .plan
+            .collision_lights
+            .iter()
+            .filter(|&&k| !is_spot(k))
+            .filter_map(|&k| self.eq_su.get(k).and_then(Option::as_ref))
+            .chain(&apexes)
+            .collect();
         mixed_collision(&vol, &seg, total, (o, d, t_far), &sus, u)
     }
 
@@ -2339,7 +2346,7 @@ fn mixed_collision(
     seg: &Passage,
     total: f64,
     (o, d, t_far): (DVec3, DVec3, f64),
-    sus: &[equiangular::Setup],
+    sus: &[&equiangular::Setup],
     u: f64,
 ) -> Option<(f64, f64, f64)> {
     let mix = vol.plan.collision_mix;
@@ -2445,10 +2452,11 @@ mod tests {
                 let vol = Volume { m: &m, plan };
                 let seg = m.passage(o, d, t_far).unwrap();
                 let total = seg.tau_total().unwrap();
-                let sus = [
+                let setups = [
                     Setup::new(o, d, 0.0, t_far, DVec3::new(2.0, 1.25, 0.03), g).unwrap(),
                     Setup::new(o, d, 1.0, 4.0, DVec3::new(5.0, 3.0, 1.0), g).unwrap(),
                 ];
+                let sus = [&setups[0], &setups[1]];
                 let tau = |t: f64| match name {
                     "uniform" => 0.4 * t,
                     _ => seg.at(t).unwrap().1,
