@@ -95,6 +95,22 @@ fn collisions_placed_near_a_point_light_cut_the_variance() {
 }
 
 #[test]
+fn collisions_placed_near_the_lights_are_the_same_bits_on_any_thread_count() {
+    let mut desc = common::example("bench/three_lights_fog", "sobol", (24, 16), 16, 3);
+    desc.render.collision_sampling = Mixture;
+    let scene = verity::Scene::build(&desc).unwrap();
+    let bits = |threads| {
+        common::run(&scene, Some(threads))
+            .film
+            .pixels
+            .iter()
+            .map(|p| p.mean.map(f64::to_bits))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(1), bits(2));
+}
+
+#[test]
 fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bench/three_lights_fog.toml"),
