@@ -1055,11 +1055,13 @@ impl<'a, 'r> Path<'a, 'r> {
         if let (Some((t0, t1)), Some(along)) = (clip, along.as_ref()) {
             for &k in &self.plan.collision_lights {
                 if let Light::Spot(sp) = &self.scene.lights[self.plan.lights[k]] {
+                    let apex = sp.position.as_dvec3();
+                    let t1 = cut_far(o, d, t0, t1, apex);
                     apexes.extend(equiangular::Setup::along(
                         along,
                         t0,
                         t1,
-                        sp.position.as_dvec3(),
+                        apex,
                         &vol.plan.equiangular,
                     ));
                 }
@@ -2301,15 +2303,9 @@ fn eq_setup(
             )
         }
     };
-    // An infinite segment is cut far beyond the light (a function of the light, not of the
-    // aim, so the pdf of every aim has the same interval); free flight covers the rest: its
-    // weight is 1 wherever this technique cannot sample.
-    let t1 = if t1.is_finite() {
-        t1
-    } else {
-        let dist = (centre - o).length();
-        (centre - o).dot(d).max(t0) + 1e3 * dist.max(1.0)
-    };
+    // Free flight covers what lies beyond the cut: its weight is 1 wherever this technique
+    // cannot sample.
+    let t1 = cut_far(o, d, t0, t1, centre);
     (t1 > t0).then_some(EqSetup {
         t0,
         t1,
@@ -2317,6 +2313,20 @@ fn eq_setup(
         aim_pdf,
         line,
     })
+}
+
+/// The end of an equiangular technique's interval [t0, t1] about `centre` on the ray
+/// o + t d (the camera's and the paths' directions are unit): an infinite segment is cut
+/// far beyond the light (a function of the light, not of
+/// the aim, so the pdf of every aim has the same interval); free flight covers the rest.
+#[inline]
+fn cut_far(o: DVec3, d: DVec3, t0: f64, t1: f64, centre: DVec3) -> f64 {
+    if t1.is_finite() {
+        t1
+    } else {
+        let dist = (centre - o).length();
+        (centre - o).dot(d).max(t0) + 1e3 * dist.max(1.0)
+    }
 }
 
 /// The part (t0, t1) of the line o + t d (d unit) inside the ball of centre c and radius r.

@@ -34,6 +34,7 @@ fn images_with_collisions_placed_near_the_lights_equal_free_flights() {
         ("bench/three_lights_fog", 128),
         ("bench/point_uniform_fog", 128),
         ("bench/spot_height_fog", 256),
+        ("bench/spot_unbounded_fog", 256),
         ("gltf_in_fog", 64),
     ] {
         let free = render(name, FreeFlight, (40, 30), spp, 41);
