@@ -1054,8 +1054,17 @@ impl<'a, 'r> Path<'a, 'r> {
         let mut apexes: SmallVec<[equiangular::Setup; 2]> = SmallVec::new();
         if let (Some((t0, t1)), Some(along)) = (clip, along.as_ref()) {
             for &k in &self.plan.collision_lights {
-                if let Light::Spot(sp) = &self.scene.lights[self.plan.lights[k]] {
+                let light = &self.scene.lights[self.plan.lights[k]];
+                if let Light::Spot(sp) = light {
                     let apex = sp.position.as_dvec3();
+                    // Within the light's `range`, as the in-scattering's set-ups.
+                    let (t0, t1) = match light.reach() {
+                        None => (t0, t1),
+                        Some((c, r)) => match clip_to_ball(o, d, c.as_dvec3(), f64::from(r)) {
+                            Some((a, b)) => (t0.max(a), t1.min(b)),
+                            None => continue,
+                        },
+                    };
                     let t1 = cut_far(o, d, t0, t1, apex);
                     apexes.extend(equiangular::Setup::along(
                         along,

@@ -77,6 +77,36 @@ fn beside_emitting_surfaces_the_mixture_keeps_the_image() {
 }
 
 #[test]
+fn a_spot_with_a_range_keeps_the_image() {
+    // spot.toml's spot with `range`: its light, and the collision's places about its
+    // apex, stop at the ball of that radius.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/spot.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    assert!(text.contains("intensity = [120.0, 110.0, 90.0]"));
+    let text = text.replace(
+        "intensity = [120.0, 110.0, 90.0]",
+        "intensity = [120.0, 110.0, 90.0]\nrange = 3.0",
+    );
+    let render = |choice: &str, seed: u64| {
+        let text = text.replace(
+            "[render]",
+            &format!("[render]\nsampler = \"independent\"\ncollision_sampling = \"{choice}\"\nseed = {seed}"),
+        );
+        let mut desc = common::desc(&text);
+        (desc.render.width, desc.render.height, desc.render.spp) = (40, 30, 256);
+        common::run(&verity::Scene::build(&desc).unwrap(), None)
+    };
+    let (free, mixed) = (render("free_flight", 61), render("mixture", 62));
+    let failures = common::block_departures(
+        "spot.toml with range 3, collision_sampling mixture against free_flight,",
+        &common::blocks(&free, 4),
+        &common::blocks(&mixed, 4),
+        4.5,
+    );
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
 fn collisions_placed_near_a_point_light_cut_the_variance() {
     // bench/point_uniform_fog: most of the fog's light beyond single scattering has
     // scattered near the light. Measured (independent numbers, 48x32, 128 spp, the film's
