@@ -17,7 +17,10 @@
 //! - `through_medium`: the segment's collision. Free flight chooses between a collision
 //!   (throughput times albedo) and what lies beyond; with `medium_split` the camera
 //!   segment follows both (weights 1 - T and T), a segment with nothing beyond forces its
-//!   collision, and one whose collision could gather nothing takes T.
+//!   collision, and one whose collision could gather nothing takes T. Where the
+//!   collision takes place (`place_collision`, `collision_sampling`): free flight's place,
+//!   or an equiangular sample about one of the plan's collision lights, weighted by the
+//!   one-sample balance heuristic.
 //! - `medium_event`, `surface_event`: next-event estimation at a collision (where the
 //!   equiangular samples do not cover a light) and at a surface (every light and the
 //!   uniform environment, the latter with MIS against the continuation).
