@@ -21,9 +21,19 @@
 //! |p - q| >= |p - q'| for every p of the pixel, the same bound holds there. Every other
 //! pixel keeps the uniform jitter, bit for bit.
 //!
+//! A spot's apex is one-sided: camera rays that pass it on the side of its beam cross the
+//! beam next to the apex, the others meet it far away or not at all (on three lights in fog,
+//! 90% of the apex pixel's value came from a wedge of +-45 degrees about the beam's axis
+//! on the film). In the pixel that holds an apex's image, half of the fan's share goes to
+//! the fan restricted to that wedge ([`Fan::wedge`]: each side's interval of angles cut
+//! to it), twice the angle the cone's edge spans on the film ([`beam_wedge`]). The weight
+//! stays bounded there, by the wedge's mass times C over its share.
+//!
 //! The images (poles) are the film positions of the point and spot lights that sit where
 //! the medium scatters ([`Poles::of`], chosen by the plan). Only the path integrator uses
 //! them; the raster model has no fog to be singular in.
+
+use std::f64::consts::{FRAC_PI_2, PI};
 
 use glam::DVec2;
 use smallvec::SmallVec;
@@ -41,6 +51,9 @@ pub const NEAR: f64 = 0.5;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Poles {
     points: Vec<DVec2>,
+    /// Beside each point, for a spot's apex, the film angles (lo, hi) of the wedge about it
+    /// where camera rays pass the apex on the side of its beam ([`Poles::of`]).
+    wedges: Vec<Option<(f64, f64)>>,
 }
 
 /// A sampled film position and its weight (1 / p_mix relative to the pixel's area; 0 where
@@ -66,7 +79,44 @@ struct Fan {
     mass: f64,
 }
 
+/// A fan restricted to a wedge ([`Fan::wedge`]) and the wedge's film angles (lo, hi).
+type Wedge = (Fan, (f64, f64));
+
 impl Fan {
+    /// The fan's density restricted to the directions from q whose film angle lies in
+    /// [lo, hi] (at most pi wide): each side's interval of v cut to the wedge's.
+    fn wedge(q: DVec2, x0: f64, y0: f64, (lo, hi): (f64, f64)) -> Fan {
+        let mut fan = Fan::new(q, x0, y0);
+        for s in &mut fan.sides {
+            let (d, n, a, b, _) = *s;
+            if !(d > 0.0) {
+                continue;
+            }
+            // The wedge's angles measured from the side's normal, towards t = n turned by
+            // +90 degrees (a point's tan(psi) is sinh(v)), in (-pi, pi].
+            let phi_n = n.y.atan2(n.x);
+            let mut from = (lo - phi_n).rem_euclid(2.0 * PI);
+            if from > PI {
+                from -= 2.0 * PI;
+            }
+            let (mut ca, mut cb) = (1.0, 0.0);
+            for shift in [-2.0 * PI, 0.0, 2.0 * PI] {
+                let (p0, p1) = (from + shift, from + shift + (hi - lo));
+                let (p0, p1) = (p0.max(-FRAC_PI_2), p1.min(FRAC_PI_2));
+                if p1 > p0 {
+                    (ca, cb) = (p0.tan().asinh().max(a), p1.tan().asinh().min(b));
+                }
+            }
+            *s = if cb > ca {
+                (d, n, ca, cb, d * (cb - ca))
+            } else {
+                (0.0, n, 0.0, 0.0, 0.0)
+            };
+        }
+        fan.mass = fan.sides.iter().map(|s| s.4).sum();
+        fan
+    }
+
     fn new(q: DVec2, x0: f64, y0: f64) -> Fan {
         let side = |d: f64, n: DVec2, s0: f64, s1: f64| {
             if d > 0.0 {
@@ -111,6 +161,17 @@ impl Fan {
     fn density(&self, p: DVec2) -> f64 {
         1.0 / (self.mass * (p - self.q).length())
     }
+
+    /// The density at p of the fan restricted to the wedge [lo, hi] ([`Fan::wedge`]).
+    fn wedge_density(&self, p: DVec2, (lo, hi): (f64, f64)) -> f64 {
+        let v = p - self.q;
+        let off = (v.y.atan2(v.x) - lo).rem_euclid(2.0 * PI);
+        if self.mass > 0.0 && off <= hi - lo {
+            1.0 / (self.mass * v.length())
+        } else {
+            0.0
+        }
+    }
 }
 
 impl Poles {
@@ -125,24 +186,42 @@ impl Poles {
             return Poles::default();
         }
         let (w, h) = (scene.render.width, scene.render.height);
-        let points = lights
+        let film = |p: glam::DVec3| scene.camera.film_position(p, w, h);
+        let (points, wedges) = lights
             .iter()
             .filter_map(|&i| match &scene.lights[i] {
-                Light::Point(l) => Some(l.position),
-                Light::Spot(l) => Some(l.position),
+                Light::Point(l) => Some((l.position.as_dvec3(), None)),
+                Light::Spot(l) => Some((
+                    l.position.as_dvec3(),
+                    Some((l.direction.as_dvec3(), f64::from(l.cos_outer))),
+                )),
                 Light::Line(_) | Light::Directional(_) => None,
             })
-            .map(|p| p.as_dvec3())
-            .filter(|&p| vol.sigma_t(p) > 0.0)
-            .filter_map(|p| scene.camera.film_position(p, w, h))
-            .filter(|q| q.x >= 0.0 && q.y >= 0.0 && q.x < f64::from(w) && q.y < f64::from(h))
-            .collect();
-        Poles { points }
+            .filter(|&(p, _)| vol.sigma_t(p) > 0.0)
+            .filter_map(|(p, beam)| Some((p, film(p)?, beam)))
+            .filter(|(_, q, _)| {
+                q.x >= 0.0 && q.y >= 0.0 && q.x < f64::from(w) && q.y < f64::from(h)
+            })
+            .map(|(p, q, beam)| {
+                (
+                    q,
+                    beam.and_then(|(axis, cos)| beam_wedge(&film, p, q, axis, cos)),
+                )
+            })
+            .unzip();
+        Poles { points, wedges }
     }
 
     /// Poles at the given film positions (tests, and scenes built by hand).
     pub fn at(points: Vec<DVec2>) -> Poles {
-        Poles { points }
+        let wedges = vec![None; points.len()];
+        Poles { points, wedges }
+    }
+
+    /// Poles at the given film positions, each with its wedge (tests).
+    pub fn with_wedges(points: Vec<DVec2>, wedges: Vec<Option<(f64, f64)>>) -> Poles {
+        assert_eq!(points.len(), wedges.len());
+        Poles { points, wedges }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -153,18 +232,30 @@ impl Poles {
         &self.points
     }
 
+    /// How many of the poles are spots' apexes with a wedge.
+    pub fn wedge_count(&self) -> usize {
+        self.wedges.iter().flatten().count()
+    }
+
     /// The fans of the poles within [`NEAR`] of pixel (x, y): each about the pixel's point
-    /// nearest to the pole (the pole itself when it is inside).
+    /// nearest to the pole (the pole itself when it is inside), with its wedge where the
+    /// pole is a spot's apex inside this pixel.
     #[inline]
-    fn fans(&self, x: usize, y: usize) -> SmallVec<[Fan; 1]> {
+    fn fans(&self, x: usize, y: usize) -> SmallVec<[(Fan, Option<Wedge>); 1]> {
         let (x0, y0) = (x as f64, y as f64);
         let (lo, hi) = (DVec2::new(x0, y0), DVec2::new(x0 + 1.0, y0 + 1.0));
         self.points
             .iter()
-            .map(|q| q.clamp(lo, hi))
-            .zip(&self.points)
-            .filter(|(c, q)| c.distance_squared(**q) < NEAR * NEAR)
-            .map(|(c, _)| Fan::new(c, x0, y0))
+            .zip(&self.wedges)
+            .map(|(q, w)| (q.clamp(lo, hi), q, w))
+            .filter(|(c, q, _)| c.distance_squared(**q) < NEAR * NEAR)
+            .map(|(c, q, w)| {
+                let wedge = w
+                    .filter(|_| c == *q)
+                    .map(|w| (Fan::wedge(c, x0, y0, w), w))
+                    .filter(|(f, _)| f.mass > 0.0);
+                (Fan::new(c, x0, y0), wedge)
+            })
             .collect()
     }
 
@@ -188,12 +279,24 @@ impl Poles {
         let p = if u0 < UNIFORM_SHARE {
             DVec2::new(x0 + u0 / UNIFORM_SHARE, y0 + u1)
         } else {
-            // The rest of u0 picks the pole, then the side and the angle.
+            // The rest of u0 picks the pole, then (a spot's apex) its fan or its wedge,
+            // half each, then the side and the angle.
             let v = (u0 - UNIFORM_SHARE) / (1.0 - UNIFORM_SHARE) * k;
             let i = (v as usize).min(fans.len() - 1);
-            fans[i].sample(v - i as f64, u1)
+            let f = (v - i as f64).clamp(0.0, 1.0);
+            match &fans[i] {
+                (fan, None) => fan.sample(f, u1),
+                (fan, Some(_)) if f < 0.5 => fan.sample(f * 2.0, u1),
+                (_, Some((wedge, _))) => wedge.sample((f - 0.5) * 2.0, u1),
+            }
         };
-        let poles: f64 = fans.iter().map(|f| f.density(p)).sum();
+        let poles: f64 = fans
+            .iter()
+            .map(|(fan, wedge)| match wedge {
+                None => fan.density(p),
+                Some((wf, w)) => 0.5 * fan.density(p) + 0.5 * wf.wedge_density(p, *w),
+            })
+            .sum();
         let d = UNIFORM_SHARE + (1.0 - UNIFORM_SHARE) * poles / k;
         Jitter {
             x: p.x,
@@ -201,6 +304,45 @@ impl Poles {
             weight: if d.is_finite() { 1.0 / d } else { 0.0 },
         }
     }
+}
+
+/// The wedge of film angles about a spot's apex image q where camera rays pass the apex on
+/// the side of its beam: the beam's axis projected onto the film, widened to twice the
+/// angle its cone's edge spans there (the rays that pass the apex at a small distance on
+/// that side cross the beam near the apex, where its light is strongest; those on the
+/// other side meet it far away or not at all). None where the cone's edge projects more
+/// than 80 degrees from the axis (the camera looks along the beam) or off the film.
+fn beam_wedge(
+    film: &impl Fn(glam::DVec3) -> Option<DVec2>,
+    apex: glam::DVec3,
+    q: DVec2,
+    axis: glam::DVec3,
+    cos_outer: f64,
+) -> Option<(f64, f64)> {
+    let axis = axis.try_normalize()?;
+    let scale = 1e-4 * apex.length().max(1.0);
+    let angle = |dir: glam::DVec3| {
+        let v = film(apex + dir * scale)? - q;
+        (v.length() > 0.0).then(|| v.y.atan2(v.x))
+    };
+    let phi = angle(axis)?;
+    let (e1, e2) = axis.any_orthonormal_pair();
+    let sin = (1.0 - cos_outer * cos_outer).max(0.0).sqrt();
+    let mut spread = 0.0f64;
+    for j in 0..16 {
+        let beta = j as f64 * (PI / 8.0);
+        let edge = axis * cos_outer + (e1 * beta.cos() + e2 * beta.sin()) * sin;
+        let mut d = (angle(edge)? - phi).rem_euclid(2.0 * PI);
+        if d > PI {
+            d -= 2.0 * PI;
+        }
+        spread = spread.max(d.abs());
+    }
+    if !(spread < 80f64.to_radians()) {
+        return None;
+    }
+    let half = (2.0 * spread).min(FRAC_PI_2);
+    Some((phi - half, phi + half))
 }
 
 #[cfg(test)]
@@ -335,6 +477,102 @@ mod tests {
             (mass - exact).abs() < 1e-6 * exact,
             "{mass} against {exact}"
         );
+    }
+
+    #[test]
+    fn a_wedge_about_a_spots_apex_keeps_the_pixel_exact_and_bounds_its_side() {
+        // The wedge's mass is the integral of 1 / rho over the directions in the wedge
+        // (quadrature in angle of the distance to the boundary), for wedges that cross
+        // two sides, one side, and wrap past the angle pi.
+        let q = DVec2::new(2.3, 3.6);
+        let boundary = |phi: f64| {
+            let (c, sn) = (phi.cos(), phi.sin());
+            let tx = if c > 0.0 {
+                (3.0 - q.x) / c
+            } else {
+                (2.0 - q.x) / c
+            };
+            let ty = if sn > 0.0 {
+                (4.0 - q.y) / sn
+            } else {
+                (3.0 - q.y) / sn
+            };
+            tx.min(ty)
+        };
+        for w in [(-0.4, 0.9), (0.1, 0.3), (2.9, 3.9), (-3.5, -2.0)] {
+            let m = 200_000;
+            let exact = (0..m)
+                .map(|k| boundary(w.0 + (k as f64 + 0.5) / m as f64 * (w.1 - w.0)))
+                .sum::<f64>()
+                * (w.1 - w.0)
+                / m as f64;
+            let mass = Fan::wedge(q, 2.0, 3.0, w).mass;
+            assert!(
+                (mass - exact).abs() < 1e-6 * exact,
+                "{w:?}: {mass} against {exact}"
+            );
+        }
+        // Smooth functions integrate exactly with a wedge beside the fan, and C / rho on
+        // the wedge's side (nothing elsewhere) has weighted values below the wedge's mass
+        // times C over its share, with the mean of midpoint quadrature.
+        let w = (-0.6, 0.8);
+        let poles = Poles::with_wedges(vec![q], vec![Some(w)]);
+        let one = estimate(&poles, 2, 3, |_| 1.0, 1000);
+        let lin = estimate(&poles, 2, 3, |p| p.x - 2.0, 1000);
+        let sq = estimate(&poles, 2, 3, |p| (p.y - 3.0).powi(2), 1000);
+        for (got, want) in [(one, 1.0), (lin, 0.5), (sq, 1.0 / 3.0)] {
+            assert!((got - want).abs() < 2e-3, "{got} against {want}");
+        }
+        let side = |p: DVec2| {
+            let v = p - q;
+            let a = v.y.atan2(v.x);
+            if a >= w.0 && a <= w.1 {
+                1.0 / v.length()
+            } else {
+                0.0
+            }
+        };
+        let bound = Fan::wedge(q, 2.0, 3.0, w).mass / (0.5 * (1.0 - UNIFORM_SHARE));
+        let n = 1000;
+        let (mut s, mut max) = (0.0, 0.0f64);
+        for i in 0..n {
+            for j in 0..n {
+                let jt = poles.sample(
+                    2,
+                    3,
+                    (i as f64 + 0.5) / n as f64,
+                    (j as f64 + 0.5) / n as f64,
+                );
+                let v = side(DVec2::new(jt.x, jt.y)) * jt.weight;
+                max = max.max(v);
+                s += v;
+            }
+        }
+        assert!(max <= bound * (1.0 + 1e-9), "{max} above {bound}");
+        let m = 2000;
+        let mut exact = 0.0;
+        for a in 0..m {
+            for b in 0..m {
+                exact += side(DVec2::new(
+                    2.0 + (a as f64 + 0.5) / m as f64,
+                    3.0 + (b as f64 + 0.5) / m as f64,
+                ));
+            }
+        }
+        exact /= (m * m) as f64;
+        let got = s / (n * n) as f64;
+        assert!((got - exact).abs() < 3e-3 * exact, "{got} against {exact}");
+        // The wedge's fan alone: its values on its side never exceed its mass (a test that
+        // the sampler stays inside the wedge and follows 1 / rho there).
+        let wf = Fan::wedge(q, 2.0, 3.0, w);
+        for i in 0..200 {
+            for j in 0..200 {
+                let p = wf.sample((i as f64 + 0.5) / 200.0, (j as f64 + 0.5) / 200.0);
+                let d = wf.wedge_density(p, w);
+                assert!(d > 0.0, "{p}: outside the wedge");
+                assert!((side(p) / d - wf.mass).abs() < 1e-9 * wf.mass, "{p}");
+            }
+        }
     }
 
     #[test]

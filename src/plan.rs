@@ -959,6 +959,13 @@ impl fmt::Display for Plan {
                 at.join(", "),
                 crate::jitter::NEAR
             )?;
+            let wedges = self.poles.wedge_count();
+            if wedges > 0 {
+                writeln!(
+                    f,
+                    "  pixel jitter: in the pixel of {wedges} spot apex(es), half of that density restricted to the wedge of film angles on the side of the beam"
+                )?;
+            }
         }
         for n in &self.notes {
             writeln!(f, "  skip: {n}")?;
