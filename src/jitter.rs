@@ -365,6 +365,31 @@ mod tests {
         s / (n * n) as f64
     }
 
+    /// The integral of 1 / rho about q over the directions in [lo, hi] within pixel (2, 3):
+    /// quadrature in angle of the distance from q to the pixel's boundary.
+    fn mass_by_quadrature(q: DVec2, (lo, hi): (f64, f64)) -> f64 {
+        let m = 200_000;
+        let boundary = |phi: f64| {
+            let (c, sn) = (phi.cos(), phi.sin());
+            let tx = if c > 0.0 {
+                (3.0 - q.x) / c
+            } else {
+                (2.0 - q.x) / c
+            };
+            let ty = if sn > 0.0 {
+                (4.0 - q.y) / sn
+            } else {
+                (3.0 - q.y) / sn
+            };
+            tx.min(ty)
+        };
+        (0..m)
+            .map(|k| boundary(lo + (k as f64 + 0.5) / m as f64 * (hi - lo)))
+            .sum::<f64>()
+            * (hi - lo)
+            / m as f64
+    }
+
     #[test]
     fn without_a_near_pole_the_jitter_is_the_uniform_one() {
         let poles = Poles::at(vec![DVec2::new(10.5, 10.5)]);
@@ -454,24 +479,7 @@ mod tests {
         // The fan's mass is the integral of 1 / rho about an interior point (quadrature in
         // angle of the distance to the boundary).
         let q = DVec2::new(2.3, 3.6);
-        let m = 200_000;
-        let mut exact = 0.0;
-        for k in 0..m {
-            let phi = (k as f64 + 0.5) / m as f64 * 2.0 * std::f64::consts::PI;
-            let (c, sn) = (phi.cos(), phi.sin());
-            let tx = if c > 0.0 {
-                (3.0 - q.x) / c
-            } else {
-                (2.0 - q.x) / c
-            };
-            let ty = if sn > 0.0 {
-                (4.0 - q.y) / sn
-            } else {
-                (3.0 - q.y) / sn
-            };
-            exact += tx.min(ty);
-        }
-        exact *= 2.0 * std::f64::consts::PI / m as f64;
+        let exact = mass_by_quadrature(q, (0.0, 2.0 * PI));
         let mass = Fan::new(q, 2.0, 3.0).mass;
         assert!(
             (mass - exact).abs() < 1e-6 * exact,
@@ -485,27 +493,8 @@ mod tests {
         // (quadrature in angle of the distance to the boundary), for wedges that cross
         // two sides, one side, and wrap past the angle pi.
         let q = DVec2::new(2.3, 3.6);
-        let boundary = |phi: f64| {
-            let (c, sn) = (phi.cos(), phi.sin());
-            let tx = if c > 0.0 {
-                (3.0 - q.x) / c
-            } else {
-                (2.0 - q.x) / c
-            };
-            let ty = if sn > 0.0 {
-                (4.0 - q.y) / sn
-            } else {
-                (3.0 - q.y) / sn
-            };
-            tx.min(ty)
-        };
         for w in [(-0.4, 0.9), (0.1, 0.3), (2.9, 3.9), (-3.5, -2.0)] {
-            let m = 200_000;
-            let exact = (0..m)
-                .map(|k| boundary(w.0 + (k as f64 + 0.5) / m as f64 * (w.1 - w.0)))
-                .sum::<f64>()
-                * (w.1 - w.0)
-                / m as f64;
+            let exact = mass_by_quadrature(q, w);
             let mass = Fan::wedge(q, 2.0, 3.0, w).mass;
             assert!(
                 (mass - exact).abs() < 1e-6 * exact,

@@ -200,9 +200,9 @@ struct RenderArgs {
     #[arg(long, value_name = "NAME")]
     equiangular_phase: Option<String>,
     /// Where a collision in a scattering medium takes place along its segment (overrides
-    /// [render] collision_sampling): auto (the mixture where light in the medium is
-    /// gathered by equiangular samples and the density has a closed form), free_flight,
-    /// mixture.
+    /// [render] collision_sampling): auto (the mixture about the lights the direction
+    /// mixture aims at, where light in the medium is gathered by equiangular samples and
+    /// the density has a closed form), free_flight, mixture.
     #[arg(long, value_name = "NAME")]
     collision_sampling: Option<String>,
     /// How the numbers of each sample are drawn (overrides [render] sampler): auto (=

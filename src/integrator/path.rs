@@ -1035,15 +1035,10 @@ impl<'a, 'r> Path<'a, 'r> {
         (o, d, t_far): (DVec3, DVec3, f64),
         u: f64,
     ) -> Option<(f64, f64, f64)> {
-        let mix = vol.plan.collision_mix;
-        let (Some(seg), true) = (self.seg, mix > 0.0) else {
+        let passage = self.seg.and_then(|s| Some((s, s.tau_total()?)));
+        let Some((seg, total)) = passage.filter(|_| vol.plan.collision_mix > 0.0) else {
             return vol
                 .collision_in(self.seg.as_ref(), (o, d, t_far), u)
-                .map(|(t, p)| (t, p, 1.0));
-        };
-        let Some(total) = seg.tau_total() else {
-            return vol
-                .collision_in(Some(&seg), (o, d, t_far), u)
                 .map(|(t, p)| (t, p, 1.0));
         };
         // Each light's set-up for the collision: a spot's about its apex over the whole
@@ -1051,10 +1046,11 @@ impl<'a, 'r> Path<'a, 'r> {
         // inside it), the others' those of the segment's in-scattering. The spots' are
         // made first, then referenced with the others' (a set-up is 96 bytes: copied into
         // a list of eight, each was a call to memcpy).
-        let clip = vol.m.clip(o, d, t_far);
-        let along = equiangular::Along::new(o, d);
         let is_spot = |k: usize| matches!(self.scene.lights[self.plan.lights[k]], Light::Spot(_));
         let mut apexes: SmallVec<[equiangular::Setup; 2]> = SmallVec::new();
+        let spots = self.plan.collision_lights.iter().any(|&k| is_spot(k));
+        let clip = spots.then(|| vol.m.clip(o, d, t_far)).flatten();
+        let along = clip.and_then(|_| equiangular::Along::new(o, d));
         if let (Some((t0, t1)), Some(along)) = (clip, along.as_ref()) {
             for &k in &self.plan.collision_lights {
                 let light = &self.scene.lights[self.plan.lights[k]];
@@ -2329,8 +2325,8 @@ fn eq_setup(
 
 /// The end of an equiangular technique's interval [t0, t1] about `centre` on the ray
 /// o + t d (the camera's and the paths' directions are unit): an infinite segment is cut
-/// far beyond the light (a function of the light, not of
-/// the aim, so the pdf of every aim has the same interval); free flight covers the rest.
+/// far beyond the light (a function of the light, not of the aim, so the pdf of every aim
+/// has the same interval); free flight covers the rest.
 #[inline]
 fn cut_far(o: DVec3, d: DVec3, t0: f64, t1: f64, centre: DVec3) -> f64 {
     if t1.is_finite() {

@@ -25,6 +25,31 @@ fn render(
     common::run(&verity::Scene::build(&desc).unwrap(), None)
 }
 
+/// Where `text` (a scene file) rendered with the mixture departs, block by block, from it
+/// rendered with free flight's places (40x30, 256 independent spp, other seeds).
+fn departures_of_text(label: &str, text: &str) -> Vec<String> {
+    let render = |choice: CollisionSamplingChoice, seed: u64| {
+        let mut desc = common::desc(text);
+        (desc.render.width, desc.render.height, desc.render.spp) = (40, 30, 256);
+        desc.render.seed = seed;
+        desc.render.sampler = verity::scene::desc::SamplerChoice::Independent;
+        desc.render.collision_sampling = choice;
+        common::run(&verity::Scene::build(&desc).unwrap(), None)
+    };
+    let (free, mixed) = (render(FreeFlight, 51), render(Mixture, 52));
+    common::block_departures(
+        &format!("{label}, collision_sampling mixture against free_flight,"),
+        &common::blocks(&free, 4),
+        &common::blocks(&mixed, 4),
+        4.5,
+    )
+}
+
+fn scene_text(name: &str) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
+    std::fs::read_to_string(path).unwrap()
+}
+
 #[test]
 fn images_with_collisions_placed_near_the_lights_equal_free_flights() {
     let mut failures = Vec::new();
@@ -54,25 +79,11 @@ fn beside_emitting_surfaces_the_mixture_keeps_the_image() {
     // scenes/emitter_fog.toml with a point light in its fog: the emitters' equiangular
     // samples and the collision's next-event estimation of them are weighted against free
     // flight's density at the collision, whichever technique placed it.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/emitter_fog.toml");
-    let text = std::fs::read_to_string(path).unwrap()
-        + "\n[[light]]\nkind = \"point\"\nposition = [0.6, 1.0, 0.4]\nintensity = 3.0\n";
-    let render = |choice: &str, seed: u64| {
-        let text = text.replace(
-            "max_depth = 3",
-            &format!("max_depth = 3\nsampler = \"independent\"\ncollision_sampling = \"{choice}\"\nemitter_equiangular = \"on\"\nseed = {seed}"),
-        );
-        let mut desc = common::desc(&text);
-        (desc.render.width, desc.render.height, desc.render.spp) = (40, 30, 256);
-        common::run(&verity::Scene::build(&desc).unwrap(), None)
-    };
-    let (free, mixed) = (render("free_flight", 51), render("mixture", 52));
-    let failures = common::block_departures(
-        "emitter_fog with a point light, collision_sampling mixture against free_flight,",
-        &common::blocks(&free, 4),
-        &common::blocks(&mixed, 4),
-        4.5,
-    );
+    let text = scene_text("emitter_fog").replace(
+        "max_depth = 3",
+        "max_depth = 3\nemitter_equiangular = \"on\"",
+    ) + "\n[[light]]\nkind = \"point\"\nposition = [0.6, 1.0, 0.4]\nintensity = 3.0\n";
+    let failures = departures_of_text("emitter_fog with a point light", &text);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
@@ -80,29 +91,13 @@ fn beside_emitting_surfaces_the_mixture_keeps_the_image() {
 fn a_spot_with_a_range_keeps_the_image() {
     // spot.toml's spot with `range`: its light, and the collision's places about its
     // apex, stop at the ball of that radius.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/spot.toml");
-    let text = std::fs::read_to_string(path).unwrap();
+    let text = scene_text("spot");
     assert!(text.contains("intensity = [120.0, 110.0, 90.0]"));
     let text = text.replace(
         "intensity = [120.0, 110.0, 90.0]",
         "intensity = [120.0, 110.0, 90.0]\nrange = 3.0",
     );
-    let render = |choice: &str, seed: u64| {
-        let text = text.replace(
-            "[render]",
-            &format!("[render]\nsampler = \"independent\"\ncollision_sampling = \"{choice}\"\nseed = {seed}"),
-        );
-        let mut desc = common::desc(&text);
-        (desc.render.width, desc.render.height, desc.render.spp) = (40, 30, 256);
-        common::run(&verity::Scene::build(&desc).unwrap(), None)
-    };
-    let (free, mixed) = (render("free_flight", 61), render("mixture", 62));
-    let failures = common::block_departures(
-        "spot.toml with range 3, collision_sampling mixture against free_flight,",
-        &common::blocks(&free, 4),
-        &common::blocks(&mixed, 4),
-        4.5,
-    );
+    let failures = departures_of_text("spot.toml with range 3", &text);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
@@ -143,10 +138,7 @@ fn collisions_placed_near_the_lights_are_the_same_bits_on_any_thread_count() {
 
 #[test]
 fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
-    let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bench/three_lights_fog.toml"),
-    )
-    .unwrap();
+    let text = scene_text("bench/three_lights_fog");
     let (dir, path) = common::cli::scene_dir(&text);
     let scene = path.to_str().unwrap();
     let v = |args: &[&str]| common::cli::code_and_text(dir.path(), args);
