@@ -482,6 +482,22 @@ fn guide_training(
 /// or all of space); None when the scene holds nothing.
 fn lit_region(scene: &Scene) -> Option<(glam::DVec3, glam::DVec3)> {
     use glam::DVec3;
+    let (mut lo, mut hi) = surface_bounds(scene).unwrap_or((DVec3::INFINITY, DVec3::NEG_INFINITY));
+    if let Some(m) = scene.volume.as_ref().filter(|m| !m.is_vacuum()) {
+        match m.bounds() {
+            None => return Some((DVec3::NEG_INFINITY, DVec3::INFINITY)),
+            Some((a, b)) => {
+                lo = lo.min(a);
+                hi = hi.max(b);
+            }
+        }
+    }
+    (lo.cmple(hi).all()).then_some((lo, hi))
+}
+
+/// The box holding every surface (triangles and spheres); None without surfaces.
+pub fn surface_bounds(scene: &Scene) -> Option<(glam::DVec3, glam::DVec3)> {
+    use glam::DVec3;
     let mut lo = DVec3::INFINITY;
     let mut hi = DVec3::NEG_INFINITY;
     for t in &scene.triangles {
@@ -502,15 +518,6 @@ fn lit_region(scene: &Scene) -> Option<(glam::DVec3, glam::DVec3)> {
         );
         lo = lo.min(c - e);
         hi = hi.max(c + e);
-    }
-    if let Some(m) = scene.volume.as_ref().filter(|m| !m.is_vacuum()) {
-        match m.bounds() {
-            None => return Some((DVec3::NEG_INFINITY, DVec3::INFINITY)),
-            Some((a, b)) => {
-                lo = lo.min(a);
-                hi = hi.max(b);
-            }
-        }
     }
     (lo.cmple(hi).all()).then_some((lo, hi))
 }
@@ -733,9 +740,10 @@ fn footprint_lights(
     } else {
         aimed
     };
+    let surfaces = surface_bounds(scene);
     candidates
         .iter()
-        .filter_map(|&i| Footprint::of(i, &scene.lights[i]))
+        .filter_map(|&i| Footprint::of(i, &scene.lights[i], surfaces))
         .collect()
 }
 

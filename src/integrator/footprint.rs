@@ -58,6 +58,49 @@ pub fn reached(q: Vec3, y: Vec3, x: Vec3) -> bool {
     (q - y).length() <= slack(y, (y - x).length())
 }
 
+/// A cone from `o` that holds the box [lo, hi]: its unit axis and the cosine of its
+/// half-angle, below 90 degrees (so that the cone is convex and holds the box because it
+/// holds its corners). None where `o` is in the box or no such cone holds it. Of five axes,
+/// towards the box's centre, the mean of the corners' directions and the three axes' (each
+/// on the centre's side), the narrowest cone.
+pub fn bounding_cone(o: DVec3, lo: DVec3, hi: DVec3) -> Option<(DVec3, f64)> {
+    if !(o.is_finite() && lo.is_finite() && hi.is_finite()) || (o.cmpge(lo) & o.cmple(hi)).all() {
+        return None;
+    }
+    let corners: [DVec3; 8] = std::array::from_fn(|i| {
+        let pick = |bit: usize, a: f64, b: f64| if i & bit == 0 { a } else { b };
+        DVec3::new(
+            pick(1, lo.x, hi.x),
+            pick(2, lo.y, hi.y),
+            pick(4, lo.z, hi.z),
+        ) - o
+    });
+    let mut units = [DVec3::ZERO; 8];
+    for (u, c) in units.iter_mut().zip(corners) {
+        *u = c.try_normalize()?;
+    }
+    let mean = units.iter().copied().sum::<DVec3>().try_normalize();
+    let centre = (0.5 * (lo + hi) - o).try_normalize();
+    // The box's faces' normals too: from just above a wide flat box, straight down.
+    let faces = [DVec3::X, DVec3::Y, DVec3::Z].map(|a| {
+        Some(if a.dot(centre.unwrap_or(a)) < 0.0 {
+            -a
+        } else {
+            a
+        })
+    });
+    [centre, mean]
+        .into_iter()
+        .chain(faces)
+        .flatten()
+        .map(|axis| {
+            let cos = units.iter().map(|u| u.dot(axis)).fold(1.0f64, f64::min);
+            (axis, cos)
+        })
+        .filter(|&(_, cos)| cos > 1e-3)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+}
+
 /// The footprint technique of one light.
 #[derive(Clone, Copy, Debug)]
 pub struct Footprint {
@@ -78,9 +121,22 @@ pub struct Footprint {
 impl Footprint {
     /// The technique for a point or spot light (other lights have no point to emit from
     /// or no closed-form density of first hits). `share` is set by [`Footprint::shares`].
-    pub fn of(index: usize, light: &Light) -> Option<Footprint> {
+    ///
+    /// `surfaces` is the box that holds every surface (plan::surface_bounds). A point light
+    /// outside it emits only into the cone about it ([`bounding_cone`]): a direction out
+    /// of that cone hits nothing, and its sample would end the path (above an open floor,
+    /// half of the sphere's). Any cone gives an unbiased technique, since the density is
+    /// zero exactly where the sampler never goes; this one only spends no samples on the
+    /// sky. A spot keeps its own cone.
+    pub fn of(index: usize, light: &Light, surfaces: Option<(DVec3, DVec3)>) -> Option<Footprint> {
         let (origin, axis, cos_outer) = match light {
-            Light::Point(l) => (l.position.as_dvec3(), DVec3::Z, -1.0),
+            Light::Point(l) => {
+                let o = l.position.as_dvec3();
+                match surfaces.and_then(|(lo, hi)| bounding_cone(o, lo, hi)) {
+                    Some((axis, cos)) => (o, axis, cos),
+                    None => (o, DVec3::Z, -1.0),
+                }
+            }
             Light::Spot(l) => (
                 l.position.as_dvec3(),
                 l.direction.as_dvec3().normalize(),
@@ -219,7 +275,7 @@ mod tests {
     /// about the axis is the ratio of the solid angles (binomial z-score).
     #[test]
     fn emitted_directions_are_uniform_in_the_cone() {
-        let f = Footprint::of(0, &spot(0.8)).unwrap();
+        let f = Footprint::of(0, &spot(0.8), None).unwrap();
         let mut rng = crate::math::rng::SampleRng::new(7, 1, 2);
         let n = 200_000;
         let mut inner = 0;
@@ -245,7 +301,7 @@ mod tests {
             intensity: Vec3::ONE,
             range: None,
         });
-        let f = Footprint::of(0, &light).unwrap();
+        let f = Footprint::of(0, &light, None).unwrap();
         let x = DVec3::new(1.0, 0.7, -0.4);
         let n = DVec3::Y;
         // Directions below the horizon of x, in (theta, phi) about -y: the hit on y = 0 is
@@ -269,10 +325,93 @@ mod tests {
         assert!((integral - 0.5).abs() < 2e-3, "{integral}");
     }
 
+    /// The cone holds every point of the box (corners, and points drawn inside it), is
+    /// narrower than a hemisphere, and is None from inside the box.
+    #[test]
+    fn the_bounding_cone_holds_the_box() {
+        let mut rng = crate::math::rng::SampleRng::new(3, 1, 4);
+        let boxes = [
+            (DVec3::new(-8.0, 0.0, -8.0), DVec3::new(8.0, 1.0, 8.0)),
+            (DVec3::new(-3.0, 0.0, -3.0), DVec3::new(3.0, 0.0, 3.0)),
+            (DVec3::new(1.0, 2.0, 3.0), DVec3::new(1.5, 2.25, 3.5)),
+        ];
+        let lights = [
+            DVec3::new(-0.6, 1.1, 1.8),
+            DVec3::new(1.1, 1.9, 0.8),
+            DVec3::new(0.0, 20.0, 0.0),
+            DVec3::new(12.0, 0.5, -4.0),
+        ];
+        let mut cones = 0;
+        for (lo, hi) in boxes {
+            for o in lights {
+                let Some((axis, cos)) = bounding_cone(o, lo, hi) else {
+                    continue;
+                };
+                cones += 1;
+                assert!((axis.length() - 1.0).abs() < 1e-12 && cos > 0.0 && cos <= 1.0);
+                for _ in 0..2000 {
+                    let p = lo + (hi - lo) * DVec3::new(rng.f64(), rng.f64(), rng.f64());
+                    let v = (p - o).normalize();
+                    assert!(v.dot(axis) >= cos - 1e-12, "{o} {lo} {hi}: {p} outside");
+                }
+            }
+        }
+        assert!(cones >= 8, "{cones} cones: not a test");
+        let (lo, hi) = boxes[0];
+        assert_eq!(bounding_cone(DVec3::new(0.0, 0.5, 0.0), lo, hi), None);
+        // Just above a flat box's centre only a hemisphere holds it.
+        assert_eq!(
+            bounding_cone(DVec3::new(0.0, 1e-6, 0.0), boxes[1].0, boxes[1].1),
+            None
+        );
+    }
+
+    /// A point light above the centre of a square, with the cone about the square: the
+    /// density over the directions from x to the square integrates to the square's solid
+    /// angle from the light over the cone's (a closed form for each).
+    #[test]
+    fn the_density_in_the_cone_integrates_to_the_squares_share_of_it() {
+        let (h, s) = (1.5, 2.0);
+        let light = Light::Point(PointLight {
+            position: Vec3::new(0.0, h as f32, 0.0),
+            intensity: Vec3::ONE,
+            range: None,
+        });
+        let bounds = (DVec3::new(-s, 0.0, -s), DVec3::new(s, 0.0, s));
+        let f = Footprint::of(0, &light, Some(bounds)).unwrap();
+        assert!(f.cos_outer > 0.0, "no cone: {f:?}");
+        // The square's solid angle from above its centre: 4 atan(s^2 / (h sqrt(2 s^2 + h^2))).
+        let square = 4.0 * (s * s / (h * (2.0 * s * s + h * h).sqrt())).atan();
+        let cone = 2.0 * PI * (1.0 - f.cos_outer);
+        let x = DVec3::new(0.7, 0.9, -0.4);
+        // Over the square's points in area: p(w) cos_x / d_x^2 dA.
+        let n = 1000;
+        let cell = 2.0 * s / n as f64;
+        let mut sum = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let y = DVec3::new(
+                    -s + (i as f64 + 0.5) * cell,
+                    0.0,
+                    -s + (j as f64 + 0.5) * cell,
+                );
+                let v = y - x;
+                let cos_x = v.y.abs() / v.length();
+                sum += f.density(x, y, DVec3::Y) * cos_x / v.length_squared();
+            }
+        }
+        let integral = sum * cell * cell;
+        let expect = square / cone;
+        assert!(
+            (integral / expect - 1.0).abs() < 1e-3,
+            "{integral} against {expect}"
+        );
+    }
+
     /// Outside the cone the density is 0; inside, it is the Jacobian chain written out.
     #[test]
     fn the_density_is_zero_outside_the_cone_and_the_jacobian_inside() {
-        let f = Footprint::of(0, &spot(0.9)).unwrap();
+        let f = Footprint::of(0, &spot(0.9), None).unwrap();
         let x = DVec3::new(2.0, 0.5, 1.0);
         let n = DVec3::new(0.0, 1.0, 0.0);
         let below = f.origin + f.axis * 2.0;

@@ -81,6 +81,50 @@ position = [1.1, 1.9, 0.8]
 intensity = 5.0
 "#;
 
+/// An open floor (the square [-3, 3]^2, nothing around it), a box and a ball, lit by
+/// `light` from above: a point light there emits only into the cone about the surfaces'
+/// box (integrator::footprint::bounding_cone).
+fn open_floor(light: &str) -> String {
+    format!(
+        r#"
+[render]
+width = 32
+height = 24
+max_depth = 3
+
+[camera]
+eye = [0.0, 1.5, 4.5]
+target = [0.0, 0.6, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y = 55.0
+
+[[material]]
+name = "grey"
+albedo = 0.5
+
+[[object]]
+shape = "plane"
+material = "grey"
+scale = 3.0
+
+[[object]]
+shape = "cube"
+material = "grey"
+scale = 0.4
+rotate = [0.0, 25.0, 0.0]
+translate = [0.3, 0.4, -0.2]
+
+[[object]]
+shape = "sphere"
+material = "grey"
+scale = 0.35
+translate = [-0.8, 0.35, 0.3]
+
+{light}
+"#
+    )
+}
+
 /// The chi-square critical value at a tail probability of 1e-4 (Wilson-Hilferty).
 fn chi2_critical(dof: usize) -> f64 {
     let k = dof as f64;
@@ -97,7 +141,8 @@ fn chi2_critical(dof: usize) -> f64 {
 /// checked in closed form by integrator::footprint's own tests.
 fn chi_square(scene_text: &str, x: Vec3) -> (f64, usize, f64) {
     let scene = common::scene(scene_text);
-    let f = Footprint::of(0, &scene.lights[0]).expect("a point or spot light");
+    let f = Footprint::of(0, &scene.lights[0], verity::plan::surface_bounds(&scene))
+        .expect("a point or spot light");
     // The floor y = 0, x and z in [-3, 3].
     let nb = 24usize;
     let cell = 6.0 / nb as f64;
@@ -198,8 +243,18 @@ fn the_sampler_follows_its_density_in_a_room_with_occluders() {
             POINT,
             Vec3::new(-0.5, 1.4, -0.9),
         ),
+        (
+            "point above an open floor, its cone",
+            POINT,
+            Vec3::new(-0.5, 1.4, -0.9),
+        ),
     ] {
-        let (chi2, dof, z) = chi_square(&room(light), x);
+        let text = if label.contains("open floor") {
+            open_floor(light)
+        } else {
+            room(light)
+        };
+        let (chi2, dof, z) = chi_square(&text, x);
         assert!(
             chi2 < chi2_critical(dof),
             "{label}: chi2 {chi2:.1} with {dof} dof"
@@ -221,6 +276,10 @@ fn footprints_on_render_the_image_of_footprints_off() {
             format!("{}{POINT}{fog}", room(SPOT)),
         ),
         ("spot, no fog", room(SPOT)),
+        (
+            "point above an open floor in fog, its cone",
+            format!("{}{fog}", open_floor(POINT)),
+        ),
     ];
     let nb = 4;
     let mut failures = Vec::new();
@@ -244,7 +303,7 @@ fn footprints_on_render_the_image_of_footprints_off() {
         };
         let off = render("off", 512, 21);
         let on = render("on", 512, 22);
-        // 17 values per scene, 3 scenes: 4.5 sigma is a one-in-3000 event for all.
+        // 17 values per scene, 4 scenes: 4.5 sigma is a one-in-2000 event for all.
         failures.extend(common::block_departures(
             &format!("{label}, on against off,"),
             &off,
@@ -370,7 +429,7 @@ intensity = 1.0
             lz = wall.z
         );
         let scene = common::scene(&text);
-        let f = Footprint::of(0, &scene.lights[0]).unwrap();
+        let f = Footprint::of(0, &scene.lights[0], verity::plan::surface_bounds(&scene)).unwrap();
         let mut rng = verity::math::rng::SampleRng::new(9, 9, 9);
         let (mut drawn, mut unlit) = (0u32, 0u32);
         for _ in 0..100_000 {
