@@ -905,7 +905,7 @@ impl fmt::Display for Plan {
             }
             Some(d) => writeln!(
                 f,
-                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}{}, at the surfaces lit by lights {:?}{} (one-sample balance heuristic)",
+                "  directions: mixture, BSDF/phase {}, aimed at lights {:?}{}, at the surfaces lit by lights {:?}{}{} (one-sample balance heuristic)",
                 d.bsdf_fraction,
                 d.lights,
                 d.lights
@@ -917,6 +917,11 @@ impl fmt::Display for Plan {
                     ))
                     .collect::<String>(),
                 d.footprints.iter().map(|f| f.light).collect::<Vec<_>>(),
+                if d.lights.len() > 1 && !d.footprints.is_empty() {
+                    " (as one more light: a share of the rest for them, n for the n lights)"
+                } else {
+                    ""
+                },
                 if d.spheres.is_empty() {
                     String::new()
                 } else {

@@ -1486,7 +1486,9 @@ impl<'a, 'r> Path<'a, 'r> {
     /// The mixture's fractions at this vertex (aims, cones and guide set): the BSDF's or
     /// phase function's, the light-aimed techniques', the footprints', the guide's, the
     /// lit spheres' cones'. The cones take [`CONE_FRACTION`] where the vertex sees a lit
-    /// sphere; the other techniques present share what the BSDF leaves of the rest equally.
+    /// sphere; the other techniques present share what the BSDF leaves of the rest equally,
+    /// except that the aims and the footprints split their two shares n : 1 for n lights
+    /// aimed at.
     #[inline(always)]
     fn fractions(&self, dp: &DirectionPlan) -> Fractions {
         let present = [
@@ -1513,10 +1515,20 @@ impl<'a, 'r> Path<'a, 'r> {
         let alpha = dp.bsdf_fraction * rest;
         let share = (1.0 - dp.bsdf_fraction) * rest / n as f64;
         let f = |p: bool| if p { share } else { 0.0 };
+        // With both, the aims and the footprints split their two shares as if the
+        // footprints were one more light: the lit surfaces are one source among the lights
+        // (docs/PERFORMANCE.md, thirteenth session; one light: a share each, as before).
+        let (aims, foot) = if present[0] && present[1] {
+            let lights = dp.lights.len().max(1) as f64;
+            let pair = 2.0 * share;
+            (pair * lights / (lights + 1.0), pair / (lights + 1.0))
+        } else {
+            (f(present[0]), f(present[1]))
+        };
         Fractions {
             own: alpha,
-            aims: f(present[0]),
-            foot: f(present[1]),
+            aims,
+            foot,
             guided: f(present[2]),
             cones,
         }
