@@ -918,9 +918,12 @@ impl fmt::Display for Plan {
                     .collect::<String>(),
                 d.footprints.iter().map(|f| f.light).collect::<Vec<_>>(),
                 if d.lights.len() > 1 && !d.footprints.is_empty() {
-                    " (as one more light: a share of the rest for them, n for the n lights)"
+                    format!(
+                        " (together as one more light: 1/{} of their and the aims' part)",
+                        d.lights.len() + 1
+                    )
                 } else {
-                    ""
+                    String::new()
                 },
                 if d.spheres.is_empty() {
                     String::new()

@@ -371,13 +371,13 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     // that the surfaces take one light's share; with one light it does not say so.
     let (_, text) = plan(&thick, "auto", "auto");
     assert!(
-        text.contains("at the surfaces lit by lights [0, 1] (as one more light"),
+        text.contains("at the surfaces lit by lights [0, 1] (together as one more light: 1/3 "),
         "{text}"
     );
     let one = format!("{}[medium]\ndensity = 0.3\nalbedo = 0.8\n", room(SPOT));
     let (fp, text) = plan(&one, "auto", "auto");
     assert_eq!(fp, Some(vec![0]));
-    assert!(!text.contains("as one more light"), "{text}");
+    assert!(!text.contains("one more light"), "{text}");
 }
 
 /// Far from the origin a hit point's rounding exceeds 1e-4 of a short distance: a light 5
