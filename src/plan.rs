@@ -150,7 +150,8 @@ impl Plan {
         }
         // A light whose `range` ball holds nothing it could light (no surface, no medium)
         // adds nothing anywhere.
-        let lit = lit_region(scene);
+        let surfaces = surface_bounds(scene);
+        let lit = lit_region(scene, surfaces);
         let (lights, beyond): (Vec<usize>, Vec<usize>) =
             lights
                 .into_iter()
@@ -266,7 +267,7 @@ impl Plan {
                 })
             }
         };
-        let direction = direction_plan(scene, &lights, medium.as_ref(), &mut notes);
+        let direction = direction_plan(scene, &lights, medium.as_ref(), surfaces, &mut notes);
         let collision_lights = match medium.as_mut() {
             Some(m) => collision_plan(
                 r.collision_sampling,
@@ -480,9 +481,12 @@ fn guide_training(
 
 /// The box holding everything a light can light: the surfaces, and the medium (its bounds,
 /// or all of space); None when the scene holds nothing.
-fn lit_region(scene: &Scene) -> Option<(glam::DVec3, glam::DVec3)> {
+fn lit_region(
+    scene: &Scene,
+    surfaces: Option<(glam::DVec3, glam::DVec3)>,
+) -> Option<(glam::DVec3, glam::DVec3)> {
     use glam::DVec3;
-    let (mut lo, mut hi) = surface_bounds(scene).unwrap_or((DVec3::INFINITY, DVec3::NEG_INFINITY));
+    let (mut lo, mut hi) = surfaces.unwrap_or((DVec3::INFINITY, DVec3::NEG_INFINITY));
     if let Some(m) = scene.volume.as_ref().filter(|m| !m.is_vacuum()) {
         match m.bounds() {
             None => return Some((DVec3::NEG_INFINITY, DVec3::INFINITY)),
@@ -532,10 +536,11 @@ fn direction_plan(
     scene: &Scene,
     lights: &[usize],
     medium: Option<&MediumPlan>,
+    surfaces: Option<(glam::DVec3, glam::DVec3)>,
     notes: &mut Vec<String>,
 ) -> Option<DirectionPlan> {
     let aimed = aimed_lights(scene, lights, medium, notes).unwrap_or_default();
-    let mut footprints = footprint_lights(scene, lights, &aimed, notes);
+    let mut footprints = footprint_lights(scene, lights, &aimed, surfaces, notes);
     let spheres = lit_spheres(scene, lights, &footprints, notes);
     if aimed.is_empty() && footprints.is_empty() && spheres.is_empty() {
         return None;
@@ -714,11 +719,13 @@ pub const LIT_SPHERE_MIN_CONTRAST: f64 = 2.0;
 /// and gather there (surfaces, max_depth >= 2): with `lit_surface_sampling = "on"` every
 /// point and spot light; with "auto" those of them the mixture aims at (`aimed`: lights in
 /// fog thick enough, where the footprints were measured to pay, docs/PERFORMANCE.md);
-/// none with "off" or `direction_sampling = "bsdf"`.
+/// none with "off" or `direction_sampling = "bsdf"`. `surfaces`: the box of every surface
+/// ([`surface_bounds`]), which a point light's footprint emits towards.
 fn footprint_lights(
     scene: &Scene,
     lights: &[usize],
     aimed: &[usize],
+    surfaces: Option<(glam::DVec3, glam::DVec3)>,
     notes: &mut Vec<String>,
 ) -> Vec<Footprint> {
     let choice = scene.render.lit_surface_sampling;
@@ -740,7 +747,6 @@ fn footprint_lights(
     } else {
         aimed
     };
-    let surfaces = surface_bounds(scene);
     candidates
         .iter()
         .filter_map(|&i| Footprint::of(i, &scene.lights[i], surfaces))

@@ -82,17 +82,12 @@ pub fn bounding_cone(o: DVec3, lo: DVec3, hi: DVec3) -> Option<(DVec3, f64)> {
     let mean = units.iter().copied().sum::<DVec3>().try_normalize();
     let centre = (0.5 * (lo + hi) - o).try_normalize();
     // The box's faces' normals too: from just above a wide flat box, straight down.
-    let faces = [DVec3::X, DVec3::Y, DVec3::Z].map(|a| {
-        Some(if a.dot(centre.unwrap_or(a)) < 0.0 {
-            -a
-        } else {
-            a
-        })
-    });
+    let towards = centre.unwrap_or(DVec3::ZERO);
+    let faces = [DVec3::X, DVec3::Y, DVec3::Z].map(|a| if a.dot(towards) < 0.0 { -a } else { a });
     [centre, mean]
         .into_iter()
-        .chain(faces)
         .flatten()
+        .chain(faces)
         .map(|axis| {
             let cos = units.iter().map(|u| u.dot(axis)).fold(1.0f64, f64::min);
             (axis, cos)

@@ -22,6 +22,22 @@ use verity::plan::Plan;
 
 /// A room (walls culled from outside), a floor, a box and a ball, lit by `light`.
 fn room(light: &str) -> String {
+    with_enclosure(
+        "shape = \"cube\"\nmaterial = \"grey\"\nscale = [-3.0, -2.0, -3.0]\ntranslate = [0.0, 2.0, 0.0]\ncull_back_faces = true",
+        light,
+    )
+}
+
+/// An open floor (the square [-3, 3]^2, nothing around it), a box and a ball, lit by
+/// `light` from above: a point light there emits only into the cone about the surfaces'
+/// box (integrator::footprint::bounding_cone).
+fn open_floor(light: &str) -> String {
+    with_enclosure("shape = \"plane\"\nmaterial = \"grey\"\nscale = 3.0", light)
+}
+
+/// A box and a ball with `enclosure` (one object's keys: the room or the floor), lit by
+/// `light`.
+fn with_enclosure(enclosure: &str, light: &str) -> String {
     format!(
         r#"
 [render]
@@ -40,11 +56,7 @@ name = "grey"
 albedo = 0.5
 
 [[object]]
-shape = "cube"
-material = "grey"
-scale = [-3.0, -2.0, -3.0]
-translate = [0.0, 2.0, 0.0]
-cull_back_faces = true
+{enclosure}
 
 [[object]]
 shape = "cube"
@@ -80,50 +92,6 @@ kind = "point"
 position = [1.1, 1.9, 0.8]
 intensity = 5.0
 "#;
-
-/// An open floor (the square [-3, 3]^2, nothing around it), a box and a ball, lit by
-/// `light` from above: a point light there emits only into the cone about the surfaces'
-/// box (integrator::footprint::bounding_cone).
-fn open_floor(light: &str) -> String {
-    format!(
-        r#"
-[render]
-width = 32
-height = 24
-max_depth = 3
-
-[camera]
-eye = [0.0, 1.5, 4.5]
-target = [0.0, 0.6, 0.0]
-up = [0.0, 1.0, 0.0]
-fov_y = 55.0
-
-[[material]]
-name = "grey"
-albedo = 0.5
-
-[[object]]
-shape = "plane"
-material = "grey"
-scale = 3.0
-
-[[object]]
-shape = "cube"
-material = "grey"
-scale = 0.4
-rotate = [0.0, 25.0, 0.0]
-translate = [0.3, 0.4, -0.2]
-
-[[object]]
-shape = "sphere"
-material = "grey"
-scale = 0.35
-translate = [-0.8, 0.35, 0.3]
-
-{light}
-"#
-    )
-}
 
 /// The chi-square critical value at a tail probability of 1e-4 (Wilson-Hilferty).
 fn chi2_critical(dof: usize) -> f64 {
