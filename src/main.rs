@@ -183,6 +183,11 @@ struct RenderArgs {
     /// light directly (overrides [render] lit_surface_sampling): auto, off, on.
     #[arg(long, value_name = "NAME")]
     lit_surface_sampling: Option<String>,
+    /// How the paths reach those surfaces (overrides [render] lit_surface_technique): auto,
+    /// continuation (aimed continuations), connection (connections from every scattering
+    /// vertex to points the light lights).
+    #[arg(long, value_name = "NAME")]
+    lit_surface_technique: Option<String>,
     /// Whether continuations are also drawn from directions learnt in a short training
     /// pass before the render (overrides [render] guiding): auto, off, on.
     #[arg(long, value_name = "NAME")]
@@ -291,8 +296,9 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
         COLLISION_SAMPLING_CHOICES, DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES,
         EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES, LINE_SAMPLING_CHOICES,
-        LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-        MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick, shadow_roulette_word,
+        LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES,
+        MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
+        pick, shadow_roulette_word,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -314,6 +320,11 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     if let Some(l) = &a.lit_surface_sampling {
         desc.render.lit_surface_sampling =
             pick("--lit-surface-sampling", l, LIT_SURFACE_SAMPLING_CHOICES)
+                .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(l) = &a.lit_surface_technique {
+        desc.render.lit_surface_technique =
+            pick("--lit-surface-technique", l, LIT_SURFACE_TECHNIQUE_CHOICES)
                 .map_err(anyhow::Error::msg)?;
     }
     if let Some(g) = &a.guiding {

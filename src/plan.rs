@@ -15,8 +15,8 @@ use crate::scene::Scene;
 use crate::scene::desc::{
     CollisionSamplingChoice, DirectionSamplingChoice, EmitterEquiangularChoice,
     EquiangularPhaseChoice, GuidingChoice, JitterChoice, LineSamplingChoice,
-    LitSphereSamplingChoice, LitSurfaceSamplingChoice, MediumSamplingChoice, MediumSplitChoice,
-    SHADOW_ROULETTE, TransmittanceChoice,
+    LitSphereSamplingChoice, LitSurfaceSamplingChoice, LitSurfaceTechniqueChoice,
+    MediumSamplingChoice, MediumSplitChoice, SHADOW_ROULETTE, TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -84,6 +84,11 @@ pub struct DirectionPlan {
     pub reach: Vec<f64>,
     /// The lights whose directly lit surfaces are aimed at, with their shares.
     pub footprints: Vec<Footprint>,
+    /// The footprints reached by connections (`lit_surface_technique`): every scattering
+    /// vertex connects to a point each of their lights lights, and they take no share of the
+    /// continuation (integrator::path, `connect`). False: they are techniques of the
+    /// continuation's mixture.
+    pub connect: bool,
     /// The bright spheres (emitting, or lit directly by point and spot lights), aimed at
     /// by cones (`lit_sphere_sampling`; integrator::direction::Cones).
     pub spheres: Vec<LitSphere>,
@@ -541,7 +546,23 @@ fn direction_plan(
 ) -> Option<DirectionPlan> {
     let aimed = aimed_lights(scene, lights, medium, notes).unwrap_or_default();
     let mut footprints = footprint_lights(scene, lights, &aimed, surfaces, notes);
-    let spheres = lit_spheres(scene, lights, &footprints, notes);
+    let connect = !footprints.is_empty()
+        && match scene.render.lit_surface_technique {
+            LitSurfaceTechniqueChoice::Connection => true,
+            LitSurfaceTechniqueChoice::Continuation => false,
+            // Measured (docs/PERFORMANCE.md, fourteenth session): connections paid 1.3x to
+            // 1.5x at equal time where the mixture aims at one light, and lost 0.75x to
+            // 0.9x where it aims at two or three.
+            LitSurfaceTechniqueChoice::Auto => aimed.len() == 1,
+        };
+    // Connections leave the continuation to the other techniques, so a lit sphere's cone
+    // stays for their lights too.
+    let spheres = lit_spheres(
+        scene,
+        lights,
+        if connect { &[] } else { &footprints },
+        notes,
+    );
     if aimed.is_empty() && footprints.is_empty() && spheres.is_empty() {
         return None;
     }
@@ -558,6 +579,7 @@ fn direction_plan(
         reach,
         lights: aimed,
         footprints,
+        connect,
         spheres,
         guide: None,
     })
@@ -923,7 +945,9 @@ impl fmt::Display for Plan {
                     ))
                     .collect::<String>(),
                 d.footprints.iter().map(|f| f.light).collect::<Vec<_>>(),
-                if d.lights.len() > 1 && !d.footprints.is_empty() {
+                if d.connect {
+                    " (by connections: each scattering vertex connects to a point each of these lights lights, beside the continuation)".to_string()
+                } else if d.lights.len() > 1 && !d.footprints.is_empty() {
                     format!(
                         " (together as one more light: 1/{} of their and the aims' part)",
                         d.lights.len() + 1

@@ -173,6 +173,7 @@ impl Settings {
                     lights: Vec::new(),
                     reach: Vec::new(),
                     footprints: Vec::new(),
+                    connect: false,
                     spheres: Vec::new(),
                     guide: None,
                 })
@@ -473,7 +474,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_surface_technique={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
         r.width,
         r.height,
         r.spp,
@@ -486,6 +487,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.line_sampling,
         r.direction_sampling,
         r.lit_surface_sampling,
+        r.lit_surface_technique,
         r.lit_sphere_sampling,
         r.guiding,
         r.medium_split,

@@ -8,8 +8,9 @@ use crate::SceneDesc;
 use crate::scene::desc::{
     COLLISION_SAMPLING_CHOICES, DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES,
     EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES, LINE_SAMPLING_CHOICES,
-    LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, MEDIUM_SAMPLING_CHOICES,
-    MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, shadow_roulette_word,
+    LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES,
+    MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES,
+    TRANSMITTANCE_CHOICES, shadow_roulette_word,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -82,6 +83,9 @@ impl BenchConfig {
                 "lit_surface_sampling" => {
                     r.lit_surface_sampling = pick(k, v, LIT_SURFACE_SAMPLING_CHOICES)?
                 }
+                "lit_surface_technique" => {
+                    r.lit_surface_technique = pick(k, v, LIT_SURFACE_TECHNIQUE_CHOICES)?
+                }
                 "guiding" => r.guiding = pick(k, v, GUIDING_CHOICES)?,
                 "medium_split" => r.medium_split = pick(k, v, MEDIUM_SPLIT_CHOICES)?,
                 "emitter_equiangular" => {
@@ -110,7 +114,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, guiding, medium_split, emitter_equiangular, equiangular_phase, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, lit_surface_technique, guiding, medium_split, emitter_equiangular, equiangular_phase, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette or march_step"
                 ),
             }
         }

@@ -18,6 +18,7 @@
 //! | `line_sampling` | `auto`, `uniform`, `solid_angle` |
 //! | `direction_sampling` | `auto`, `bsdf`, `mixture` |
 //! | `lit_surface_sampling` | `auto`, `off`, `on` |
+//! | `lit_surface_technique` | `auto`, `continuation`, `connection` |
 //! | `guiding` | `auto`, `off`, `on` |
 //! | `medium_split` | `auto`, `camera`, `none` |
 //! | `emitter_equiangular` | `auto`, `on`, `off` |

@@ -31,6 +31,13 @@
 //!   footprint's density needs the direction's first hit: with footprints in the mixture
 //!   the weight waits in `deferred` until the next segment's closest hit is found
 //!   (`resolve_deferred`).
+//! - `connect` (`lit_surface_technique`, where the plan connects): at each scattering
+//!   event, per footprint a point its light lights first (drawn as the footprint draws it)
+//!   and the light's next-event estimate there, seen from the event, weighted by the
+//!   balance heuristic against the continuation's density of reaching that point; the
+//!   next-event estimate of that light at the continuation's next hit takes the
+//!   complementary weight (`surface_lights`), and the footprints take no share of the
+//!   continuation.
 //! - `escape`: a ray that leaves sees the environment (through the medium: free flight
 //!   or the split did the attenuation).
 //! - Emitting surfaces: at a surface the emitting triangles are sampled too (one point,
@@ -64,6 +71,15 @@ use crate::medium::{
 };
 use crate::plan::{DirectionPlan, DistanceSampling, EmitterSampling, MediumPlan, Plan};
 use crate::scene::Scene;
+
+/// A scattering vertex a connection leaves from.
+#[derive(Clone, Copy)]
+enum Vertex<'s> {
+    /// A medium collision at p on a ray of unit direction d (phase asymmetry g).
+    Medium { p: Vec3, d: DVec3, g: f64 },
+    /// A surface point, seen from wo.
+    Surface { sp: &'s SurfacePoint, wo: Vec3 },
+}
 
 /// Counters for one sample: rays traced.
 #[derive(Clone, Copy, Debug, Default)]
@@ -626,6 +642,9 @@ struct Path<'a, 'r> {
     pending: Option<Fork>,
     /// A continuation whose weight waits for the first hit of its ray (footprints).
     deferred: Option<Deferred>,
+    /// The vertex the current ray left connected to the footprints' lit points
+    /// (`connect`): the next-event estimation at the ray's hit is weighted against them.
+    connected: bool,
     /// The guide's distribution at the current vertex, if it learnt one there.
     guide_cdf: Option<[f32; guide::BINS]>,
     /// Training the guide: the finished records, and the continuations of this branch
@@ -757,6 +776,7 @@ impl<'a, 'r> Path<'a, 'r> {
             cones: Cones::default(),
             pending: None,
             deferred: None,
+            connected: false,
             guide_cdf: None,
             records: None,
             open: Vec::new(),
@@ -844,6 +864,7 @@ impl<'a, 'r> Path<'a, 'r> {
                         self.split_w = f.split_w;
                         self.prev = f.prev;
                         self.events = f.events;
+                        self.connected = false;
                         // A roulette left for the ended branch's next segment is not this
                         // branch's.
                         self.rr_due = None;
@@ -1371,6 +1392,10 @@ impl<'a, 'r> Path<'a, 'r> {
             .emitter_seg
             .map(|seg| EmitterCollision { seg, t, p_ff });
         self.medium_emitters(vol, p, last, mixing);
+        if !last {
+            let at = Vertex::Medium { p, d, g: vol.m.g() };
+            self.connect(at, mixing);
+        }
         if last {
             let m = self.plan.max_depth;
             self.note(|| format!("max_depth {m} reached"));
@@ -1493,7 +1518,7 @@ impl<'a, 'r> Path<'a, 'r> {
     fn fractions(&self, dp: &DirectionPlan) -> Fractions {
         let present = [
             !self.aims.is_empty(),
-            !dp.footprints.is_empty(),
+            !dp.footprints.is_empty() && !dp.connect,
             self.guide_cdf.is_some(),
         ];
         let cones = if self.cones.is_empty() {
@@ -1597,6 +1622,131 @@ impl<'a, 'r> Path<'a, 'r> {
         self.c.closest += 1;
         let y = dp.footprints[k].sample_point(self.scene, u[0], u[1])?;
         Some((k, y))
+    }
+
+    /// Connections from the vertex `at` to the footprints' lit points: per footprint, a
+    /// point y its light lights first (drawn as the footprint draws it), then the light's
+    /// next-event estimation at y seen from the vertex, weighted by the balance heuristic
+    /// against the continuation's chance of reaching y and estimating the same there.
+    #[inline(always)]
+    fn connect(&mut self, at: Vertex, mixing: Option<&'a DirectionPlan>) {
+        self.connected = false;
+        let Some(dp) = mixing.filter(|dp| dp.connect) else {
+            return;
+        };
+        if dp.footprints.is_empty() || self.events >= self.plan.max_depth {
+            return;
+        }
+        self.connected = true;
+        let x = match at {
+            Vertex::Medium { p, .. } => p,
+            Vertex::Surface { sp, .. } => sp.p,
+        };
+        for fp in &dp.footprints {
+            self.rng.fit_in_run(3);
+            let (u1, u2, u3) = (self.rng.f64(), self.rng.f64(), self.rng.f32());
+            let w_s = fp.emit(u1, u2).as_vec3();
+            self.c.closest += 1;
+            let Some(y) = SurfacePoint::find(
+                self.scene,
+                &Ray::new(fp.origin.as_vec3(), w_s),
+                f32::INFINITY,
+            ) else {
+                continue;
+            };
+            let v = y.p - x;
+            let dist = v.length();
+            if !(dist > 0.0) {
+                continue;
+            }
+            let w = v / dist;
+            // The vertex on the lit side of y (else the light's estimate there is 0).
+            if w.dot(y.ng) >= 0.0 {
+                continue;
+            }
+            let material_y = self.scene.materials[y.material as usize].at(y.uv);
+            let light = &self.scene.lights[fp.light];
+            let Some(ls) = light.sample(y.p, u3, self.plan.line_sampling) else {
+                continue;
+            };
+            let cos_l = ls.wi.dot(y.ns);
+            if cos_l <= 0.0 || ls.wi.dot(y.ng) <= 0.0 {
+                continue;
+            }
+            let f_y = material_y.eval(-w, ls.wi, y.ns);
+            let (f_x, p_cont) = match at {
+                Vertex::Medium { d, g, .. } => {
+                    let ph = phase::hg_eval(w.as_dvec3().dot(d), g);
+                    (
+                        Vec3::splat(ph as f32),
+                        self.mixture_pdf(mixing, ph, w.as_dvec3()),
+                    )
+                }
+                Vertex::Surface { sp, wo } => {
+                    let cos = w.dot(sp.ns);
+                    if w.dot(sp.ng) <= 0.0 || cos <= 0.0 {
+                        continue;
+                    }
+                    let m = self.scene.materials[sp.material as usize].at(sp.uv);
+                    (
+                        m.eval(wo, w, sp.ns) * cos,
+                        self.continuation_pdf(sp, wo, w, mixing),
+                    )
+                }
+            };
+            let dens = fp.density(x.as_dvec3(), y.p.as_dvec3(), y.ng.as_dvec3());
+            if !(dens > 0.0) {
+                continue;
+            }
+            let contrib =
+                self.beta * f_x * f_y * ls.li * (f64::from(cos_l) / (dens + p_cont)) as f32;
+            if contrib.max_element() <= 0.0 {
+                continue;
+            }
+            let Some(rr) = self.shadow_roulette(contrib.max_element()) else {
+                continue;
+            };
+            self.c.shadow += 1;
+            let t_xy = match (at, &self.vol) {
+                (Vertex::Medium { .. }, Some(vol)) => {
+                    shadow_medium(self.scene, vol, x, y.p, self.rng, self.c)
+                }
+                (Vertex::Surface { sp, .. }, vol) => {
+                    if !sp.sees_point(self.scene, y.p) {
+                        0.0
+                    } else if let Some(vol) = vol {
+                        let o = sp.origin_towards(w);
+                        vol.tr(
+                            o.as_dvec3(),
+                            w.as_dvec3(),
+                            f64::from((y.p - o).length()),
+                            self.rng,
+                        )
+                    } else {
+                        1.0
+                    }
+                }
+                (Vertex::Medium { .. }, None) => 0.0,
+            };
+            if !(t_xy > 0.0) {
+                continue;
+            }
+            let t_yl = match &self.vol {
+                Some(vol) => {
+                    let o = y.origin_towards(ls.wi);
+                    vol.tr(
+                        o.as_dvec3(),
+                        ls.wi.as_dvec3(),
+                        f64::from((ls.p - o).length()),
+                        self.rng,
+                    )
+                }
+                None => 1.0,
+            };
+            let add = contrib * (rr * (t_xy * t_yl) as f32);
+            self.add_light(add);
+            self.note(|| format!("connection to {} lit by light {}: + {add}", y.p, fp.light));
+        }
     }
 
     /// sum_j share_j p_j(w) over the footprints, for the direction from x whose first hit
@@ -1870,6 +2020,7 @@ impl<'a, 'r> Path<'a, 'r> {
         self.surface_lights(sp, wo);
         self.surface_emitters(sp, wo, mixing);
         self.surface_environment(sp, wo, mixing);
+        self.connect(Vertex::Surface { sp, wo }, mixing);
         self.continue_from_surface(sp, wo, mixing)
     }
 
@@ -2023,6 +2174,14 @@ impl<'a, 'r> Path<'a, 'r> {
     #[inline(always)]
     fn surface_lights(&mut self, sp: &SurfacePoint, wo: Vec3) {
         let material = self.scene.materials[sp.material as usize].at(sp.uv);
+        // The previous vertex connected to the footprints' lit points: their lights'
+        // estimates here are weighted against those connections.
+        let against = match self.prev {
+            Prev::Surface(p, _) | Prev::Medium(p) if self.connected => {
+                self.plan.direction.as_ref().map(|dp| (dp, p))
+            }
+            _ => None,
+        };
         for &li in &self.plan.lights {
             let light = &self.scene.lights[li];
             let u = self.rng.f32();
@@ -2033,7 +2192,15 @@ impl<'a, 'r> Path<'a, 'r> {
             if cos <= 0.0 || ls.wi.dot(sp.ng) <= 0.0 {
                 continue;
             }
-            let contrib = self.beta * material.eval(wo, ls.wi, sp.ns) * ls.li * cos;
+            let mut contrib = self.beta * material.eval(wo, ls.wi, sp.ns) * ls.li * cos;
+            if let Some((dp, p_prev)) = against
+                && let Some(fp) = dp.footprints.iter().find(|f| f.light == li)
+            {
+                let dens = fp.density(self.prev_p.as_dvec3(), sp.p.as_dvec3(), sp.ng.as_dvec3());
+                if dens > 0.0 {
+                    contrib *= (p_prev / (p_prev + dens)) as f32;
+                }
+            }
             if contrib.max_element() <= 0.0 {
                 continue;
             }

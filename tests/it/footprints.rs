@@ -7,10 +7,11 @@
 //!   the integrator evaluates it: the ray's first hit, lit first by the light); the share
 //!   of samples that succeed against the density's total mass (the technique is
 //!   defective: a drawn point the vertex does not see fails).
-//! - Unbiased: images with footprints on equal those with them off (and v0.1's,
+//! - Unbiased: images with footprints on, reached by continuations and by connections
+//!   (`lit_surface_technique`), equal those with them off (and v0.1's,
 //!   tests/it/directions.rs) within 4.5 sigma, image mean and blocks.
 //! - The plan: where auto turns them on, what "on", "off" and `direction_sampling =
-//!   "bsdf"` do, and that `render -v` says so.
+//!   "bsdf"` do, where auto connects, and that `render -v` says so.
 
 use crate::common;
 
@@ -235,7 +236,7 @@ fn the_sampler_follows_its_density_in_a_room_with_occluders() {
 }
 
 #[test]
-fn footprints_on_render_the_image_of_footprints_off() {
+fn footprints_by_either_technique_render_the_image_of_footprints_off() {
     let fog = "[medium]\ndensity = 0.3\nalbedo = 0.8\ng = 0.3\n";
     let cases = [
         ("spot in fog", format!("{}{fog}", room(SPOT))),
@@ -252,7 +253,7 @@ fn footprints_on_render_the_image_of_footprints_off() {
     let nb = 4;
     let mut failures = Vec::new();
     for (label, text) in &cases {
-        let render = |mode: &str, spp: u32, seed: u64| {
+        let render = |mode: &str, technique: &str, spp: u32, seed: u64| {
             let mut d = common::desc(text);
             d.render.spp = spp;
             d.render.seed = seed;
@@ -263,21 +264,36 @@ fn footprints_on_render_the_image_of_footprints_off() {
                 verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES,
             )
             .unwrap();
+            d.render.lit_surface_technique = verity::scene::desc::pick(
+                "lit_surface_technique",
+                technique,
+                verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
+            )
+            .unwrap();
             let scene = verity::Scene::build(&d).unwrap();
             let plan = Plan::of(&scene);
-            let n_fp = plan.direction.as_ref().map_or(0, |dp| dp.footprints.len());
+            let dp = plan.direction.as_ref();
+            let n_fp = dp.map_or(0, |dp| dp.footprints.len());
             assert_eq!(n_fp > 0, mode == "on", "{label} {mode}: {plan}");
+            assert_eq!(
+                dp.is_some_and(|dp| dp.connect),
+                mode == "on" && technique == "connection",
+                "{label} {mode} {technique}: {plan}"
+            );
             common::blocks(&common::run(&scene, None), nb)
         };
-        let off = render("off", 512, 21);
-        let on = render("on", 512, 22);
-        // 17 values per scene, 4 scenes: 4.5 sigma is a one-in-2000 event for all.
-        failures.extend(common::block_departures(
-            &format!("{label}, on against off,"),
-            &off,
-            &on,
-            4.5,
-        ));
+        let off = render("off", "auto", 512, 21);
+        for (technique, seed) in [("continuation", 22), ("connection", 23)] {
+            let on = render("on", technique, 512, seed);
+            // 17 values per comparison, 8 comparisons: 4.5 sigma is a one-in-1000 event
+            // for all.
+            failures.extend(common::block_departures(
+                &format!("{label}, {technique} against off,"),
+                &off,
+                &on,
+                4.5,
+            ));
+        }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
@@ -346,6 +362,45 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     let (fp, text) = plan(&one, "auto", "auto");
     assert_eq!(fp, Some(vec![0]));
     assert!(!text.contains("one more light"), "{text}");
+}
+
+#[test]
+fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_light() {
+    let plan = |text: &str, technique: &str| {
+        let mut d = common::desc(text);
+        d.render.lit_surface_technique = verity::scene::desc::pick(
+            "lit_surface_technique",
+            technique,
+            verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
+        )
+        .unwrap();
+        let p = Plan::of(&verity::Scene::build(&d).unwrap());
+        let connect = p.direction.as_ref().is_some_and(|dp| dp.connect);
+        (connect, p.to_string())
+    };
+    let fog = "[medium]\ndensity = 0.3\nalbedo = 0.8\n";
+    let one = format!("{}{fog}", room(SPOT));
+    let two = format!("{}{POINT}{fog}", room(SPOT));
+    // Auto: connections with one light aimed at, continuations with two.
+    let (connect, text) = plan(&one, "auto");
+    assert!(connect, "{text}");
+    assert!(
+        text.contains("at the surfaces lit by lights [0] (by connections: "),
+        "{text}"
+    );
+    // The connections take no share of the continuation, so the lit ball keeps its cone.
+    assert!(text.contains("at 1 bright sphere(s)"), "{text}");
+    let (connect, text) = plan(&two, "auto");
+    assert!(!connect, "{text}");
+    assert!(!text.contains("by connections"), "{text}");
+    assert!(text.contains("(together as one more light: 1/3 "), "{text}");
+    // Either technique when asked for.
+    assert!(!plan(&one, "continuation").0);
+    let (connect, text) = plan(&two, "connection");
+    assert!(connect, "{text}");
+    assert!(!text.contains("one more light"), "{text}");
+    // Nothing to connect to without footprints (no fog: auto aims at nothing).
+    assert!(!plan(&room(SPOT), "connection").0);
 }
 
 /// Far from the origin a hit point's rounding exceeds 1e-4 of a short distance: a light 5

@@ -58,6 +58,15 @@ pub enum LitSurfaceSamplingChoice {
     On,
 }
 
+/// How the paths reach the lit surfaces (integrator::footprint): by continuations aimed at
+/// them, or by connections from each scattering vertex to points the lights light.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LitSurfaceTechniqueChoice {
+    Auto,
+    Continuation,
+    Connection,
+}
+
 /// Whether continuations are also drawn from directions learnt before the render
 /// (integrator::guide).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -187,6 +196,13 @@ pub const LIT_SURFACE_SAMPLING_CHOICES: &[(&str, LitSurfaceSamplingChoice)] = &[
     ("on", LitSurfaceSamplingChoice::On),
 ];
 
+/// The words of `lit_surface_technique` and what they mean.
+pub const LIT_SURFACE_TECHNIQUE_CHOICES: &[(&str, LitSurfaceTechniqueChoice)] = &[
+    ("auto", LitSurfaceTechniqueChoice::Auto),
+    ("continuation", LitSurfaceTechniqueChoice::Continuation),
+    ("connection", LitSurfaceTechniqueChoice::Connection),
+];
+
 /// The words of `guiding` and what they mean.
 pub const GUIDING_CHOICES: &[(&str, GuidingChoice)] = &[
     ("auto", GuidingChoice::Auto),
@@ -272,6 +288,7 @@ pub struct RenderDesc {
     pub line_sampling: LineSamplingChoice,
     pub direction_sampling: DirectionSamplingChoice,
     pub lit_surface_sampling: LitSurfaceSamplingChoice,
+    pub lit_surface_technique: LitSurfaceTechniqueChoice,
     pub guiding: GuidingChoice,
     pub medium_split: MediumSplitChoice,
     pub emitter_equiangular: EmitterEquiangularChoice,
@@ -313,6 +330,7 @@ impl Default for RenderDesc {
             line_sampling: LineSamplingChoice::Auto,
             direction_sampling: DirectionSamplingChoice::Auto,
             lit_surface_sampling: LitSurfaceSamplingChoice::Auto,
+            lit_surface_technique: LitSurfaceTechniqueChoice::Auto,
             guiding: GuidingChoice::Auto,
             medium_split: MediumSplitChoice::Auto,
             emitter_equiangular: EmitterEquiangularChoice::Auto,
@@ -366,6 +384,7 @@ const RENDER_KEYS: &[&str] = &[
     "line_sampling",
     "direction_sampling",
     "lit_surface_sampling",
+    "lit_surface_technique",
     "guiding",
     "medium_split",
     "emitter_equiangular",
@@ -410,6 +429,11 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             "lit_surface_sampling",
             d.lit_surface_sampling,
             LIT_SURFACE_SAMPLING_CHOICES,
+        )?,
+        lit_surface_technique: t.choice(
+            "lit_surface_technique",
+            d.lit_surface_technique,
+            LIT_SURFACE_TECHNIQUE_CHOICES,
         )?,
         guiding: t.choice("guiding", d.guiding, GUIDING_CHOICES)?,
         medium_split: t.choice("medium_split", d.medium_split, MEDIUM_SPLIT_CHOICES)?,
