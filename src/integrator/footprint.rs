@@ -28,6 +28,12 @@
 //!
 //! The density is evaluated after the continuation's ray found its first hit, so the
 //! path's weight f / p_mix is applied then (integrator::path, `Deferred`).
+//!
+//! The same points also serve connections (`lit_surface_technique`, integrator::path
+//! `connect`). There every scattering vertex draws a lit point y and adds the light's
+//! next-event estimate at y, weighted by the balance heuristic between `p_F` and the
+//! continuation's density towards y. The continuation's own estimate at its next hit takes
+//! the complementary weight, and the footprints are then no technique of the mixture.
 
 use std::f64::consts::PI;
 
