@@ -74,9 +74,9 @@ use crate::scene::Scene;
 
 /// A scattering vertex a connection leaves from.
 #[derive(Clone, Copy)]
-enum Vertex<'s> {
-    /// A medium collision at p on a ray of unit direction d (phase asymmetry g).
-    Medium { p: Vec3, d: DVec3, g: f64 },
+enum Vertex<'s, 'a> {
+    /// A collision in the medium `vol` at p, on a ray of unit direction d.
+    Medium { p: Vec3, d: DVec3, vol: Volume<'a> },
     /// A surface point, seen from wo.
     Surface { sp: &'s SurfacePoint, wo: Vec3 },
 }
@@ -1393,8 +1393,7 @@ impl<'a, 'r> Path<'a, 'r> {
             .map(|seg| EmitterCollision { seg, t, p_ff });
         self.medium_emitters(vol, p, last, mixing);
         if !last {
-            let at = Vertex::Medium { p, d, g: vol.m.g() };
-            self.connect(at, mixing);
+            self.connect(Vertex::Medium { p, d, vol }, mixing);
         }
         if last {
             let m = self.plan.max_depth;
@@ -1624,12 +1623,30 @@ impl<'a, 'r> Path<'a, 'r> {
         Some((k, y))
     }
 
+    /// The medium's transmittance from the surface point sp to the point q in the
+    /// direction w (from the origin a ray towards w leaves from); 1 without a medium.
+    #[inline(always)]
+    fn tr_from_surface(&mut self, sp: &SurfacePoint, w: Vec3, q: Vec3) -> f64 {
+        match &self.vol {
+            Some(vol) => {
+                let o = sp.origin_towards(w);
+                vol.tr(
+                    o.as_dvec3(),
+                    w.as_dvec3(),
+                    f64::from((q - o).length()),
+                    self.rng,
+                )
+            }
+            None => 1.0,
+        }
+    }
+
     /// Connections from the vertex `at` to the footprints' lit points: per footprint, a
     /// point y its light lights first (drawn as the footprint draws it), then the light's
     /// next-event estimation at y seen from the vertex, weighted by the balance heuristic
     /// against the continuation's chance of reaching y and estimating the same there.
     #[inline(always)]
-    fn connect(&mut self, at: Vertex, mixing: Option<&'a DirectionPlan>) {
+    fn connect(&mut self, at: Vertex<'_, 'a>, mixing: Option<&'a DirectionPlan>) {
         self.connected = false;
         let Some(dp) = mixing.filter(|dp| dp.connect) else {
             return;
@@ -1675,8 +1692,8 @@ impl<'a, 'r> Path<'a, 'r> {
             }
             let f_y = material_y.eval(-w, ls.wi, y.ns);
             let (f_x, p_cont) = match at {
-                Vertex::Medium { d, g, .. } => {
-                    let ph = phase::hg_eval(w.as_dvec3().dot(d), g);
+                Vertex::Medium { d, vol, .. } => {
+                    let ph = phase::hg_eval(w.as_dvec3().dot(d), vol.m.g());
                     (
                         Vec3::splat(ph as f32),
                         self.mixture_pdf(mixing, ph, w.as_dvec3()),
@@ -1707,42 +1724,19 @@ impl<'a, 'r> Path<'a, 'r> {
                 continue;
             };
             self.c.shadow += 1;
-            let t_xy = match (at, &self.vol) {
-                (Vertex::Medium { .. }, Some(vol)) => {
-                    shadow_medium(self.scene, vol, x, y.p, self.rng, self.c)
+            let t_xy = match at {
+                Vertex::Medium { vol, .. } => {
+                    shadow_medium(self.scene, &vol, x, y.p, self.rng, self.c)
                 }
-                (Vertex::Surface { sp, .. }, vol) => {
-                    if !sp.sees_point(self.scene, y.p) {
-                        0.0
-                    } else if let Some(vol) = vol {
-                        let o = sp.origin_towards(w);
-                        vol.tr(
-                            o.as_dvec3(),
-                            w.as_dvec3(),
-                            f64::from((y.p - o).length()),
-                            self.rng,
-                        )
-                    } else {
-                        1.0
-                    }
+                Vertex::Surface { sp, .. } if sp.sees_point(self.scene, y.p) => {
+                    self.tr_from_surface(sp, w, y.p)
                 }
-                (Vertex::Medium { .. }, None) => 0.0,
+                Vertex::Surface { .. } => 0.0,
             };
             if !(t_xy > 0.0) {
                 continue;
             }
-            let t_yl = match &self.vol {
-                Some(vol) => {
-                    let o = y.origin_towards(ls.wi);
-                    vol.tr(
-                        o.as_dvec3(),
-                        ls.wi.as_dvec3(),
-                        f64::from((ls.p - o).length()),
-                        self.rng,
-                    )
-                }
-                None => 1.0,
-            };
+            let t_yl = self.tr_from_surface(&y, ls.wi, ls.p);
             let add = contrib * (rr * (t_xy * t_yl) as f32);
             self.add_light(add);
             self.note(|| format!("connection to {} lit by light {}: + {add}", y.p, fp.light));
@@ -2153,18 +2147,7 @@ impl<'a, 'r> Path<'a, 'r> {
             self.note(|| format!("emitter point {}: occluded", es.p));
             return;
         }
-        let tr = match &self.vol {
-            Some(vol) => {
-                let o = sp.origin_towards(es.wi);
-                vol.tr(
-                    o.as_dvec3(),
-                    es.wi.as_dvec3(),
-                    f64::from((es.p - o).length()),
-                    self.rng,
-                ) as f32
-            }
-            None => 1.0,
-        };
+        let tr = self.tr_from_surface(sp, es.wi, es.p) as f32;
         let add = self.beta * f * es.le * (cos * w * tr / es.pdf);
         self.l += add;
         self.note(|| format!("emitter point {} (weight {w}): + {add}", es.p));

@@ -94,6 +94,11 @@ position = [1.1, 1.9, 0.8]
 intensity = 5.0
 "#;
 
+/// The choice a key's word names (the words of verity::scene::desc).
+fn word<T: Copy>(choices: &[(&str, T)], w: &str) -> T {
+    verity::scene::desc::pick("test", w, choices).unwrap()
+}
+
 /// The chi-square critical value at a tail probability of 1e-4 (Wilson-Hilferty).
 fn chi2_critical(dof: usize) -> f64 {
     let k = dof as f64;
@@ -258,18 +263,12 @@ fn footprints_by_either_technique_render_the_image_of_footprints_off() {
             d.render.spp = spp;
             d.render.seed = seed;
             d.render.direction_sampling = verity::scene::desc::DirectionSamplingChoice::Mixture;
-            d.render.lit_surface_sampling = verity::scene::desc::pick(
-                "lit_surface_sampling",
-                mode,
-                verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES,
-            )
-            .unwrap();
-            d.render.lit_surface_technique = verity::scene::desc::pick(
-                "lit_surface_technique",
-                technique,
+            d.render.lit_surface_sampling =
+                word(verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES, mode);
+            d.render.lit_surface_technique = word(
                 verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
-            )
-            .unwrap();
+                technique,
+            );
             let scene = verity::Scene::build(&d).unwrap();
             let plan = Plan::of(&scene);
             let dp = plan.direction.as_ref();
@@ -302,18 +301,10 @@ fn footprints_by_either_technique_render_the_image_of_footprints_off() {
 fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     let plan = |text: &str, mode: &str, direction: &str| {
         let mut d = common::desc(text);
-        d.render.lit_surface_sampling = verity::scene::desc::pick(
-            "lit",
-            mode,
-            verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES,
-        )
-        .unwrap();
-        d.render.direction_sampling = verity::scene::desc::pick(
-            "direction",
-            direction,
-            verity::scene::desc::DIRECTION_SAMPLING_CHOICES,
-        )
-        .unwrap();
+        d.render.lit_surface_sampling =
+            word(verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES, mode);
+        d.render.direction_sampling =
+            word(verity::scene::desc::DIRECTION_SAMPLING_CHOICES, direction);
         let p = Plan::of(&verity::Scene::build(&d).unwrap());
         // None: no mixture, or a mixture without footprints (the cones towards the room's
         // lit ball make a mixture of their own, tests/it/spheres.rs).
@@ -368,12 +359,10 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
 fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_light() {
     let plan = |text: &str, technique: &str| {
         let mut d = common::desc(text);
-        d.render.lit_surface_technique = verity::scene::desc::pick(
-            "lit_surface_technique",
-            technique,
+        d.render.lit_surface_technique = word(
             verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
-        )
-        .unwrap();
+            technique,
+        );
         let p = Plan::of(&verity::Scene::build(&d).unwrap());
         let connect = p.direction.as_ref().is_some_and(|dp| dp.connect);
         (connect, p.to_string())
