@@ -2,7 +2,7 @@
 # Regenerates reference/: one converged EXR per example scene, and reference/README.md,
 # the manifest (scene, resolution, spp, time, relative standard error).
 #
-#   tools/make_references.sh            # all scenes (about 30 minutes on 2 cores; each at most 10)
+#   tools/make_references.sh            # all scenes (about 25 minutes on 2 cores; each at most 10)
 #   tools/make_references.sh spot       # one scene
 #
 # References use seed 1000 so that the tests (seed 0) are independent of them. The sample
@@ -11,18 +11,18 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
-verity=target/release/verity
+verity="${CARGO_TARGET_DIR:-target}/release/verity"
 
 # scene  spp  [extra flags]
 list=(
-  "distance_fog 4096"
+  "distance_fog 2048"
   "gamma 2048"
   "gamma_linear 2048"
   "height_fog 4096"
-  "spot 24576"
+  "spot 12288"
   "line_light 2048"
-  "noise_fog 4096"
-  "showcase 2048 --width 200 --height 112"
+  "noise_fog 6144"
+  "showcase 3072 --width 200 --height 112"
 )
 
 manifest=reference/README.md.tmp
