@@ -68,8 +68,10 @@ struct BenchArgs {
     #[arg(long, value_name = "N", default_value_t = 4096)]
     reference_spp: u64,
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
-    /// medium_sampling, line_sampling, direction_sampling, medium_split,
-    /// emitter_equiangular, equiangular_phase, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette, march_step); repeat for more. Default: a set per scene.
+    /// medium_sampling, line_sampling, direction_sampling, lit_surface_sampling,
+    /// lit_surface_technique, guiding, medium_split, emitter_equiangular,
+    /// equiangular_phase, collision_sampling, sampler, jitter, lit_sphere_sampling,
+    /// shadow_roulette, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
     /// The configuration speed-ups are measured against.

@@ -82,13 +82,13 @@ pub struct DirectionPlan {
     /// Beside each of `lights`, how far from it its light can scatter in the medium (a
     /// spot's beam: integrator::direction::beam_reach; +inf for the others).
     pub reach: Vec<f64>,
-    /// The lights whose directly lit surfaces are aimed at, with their shares.
+    /// The lights whose directly lit surfaces the continuation aims at (techniques of its
+    /// mixture), with their shares.
     pub footprints: Vec<Footprint>,
-    /// The footprints reached by connections (`lit_surface_technique`): every scattering
-    /// vertex connects to a point each of their lights lights, and they take no share of the
-    /// continuation (integrator::path, `connect`). False: they are techniques of the
-    /// continuation's mixture.
-    pub connect: bool,
+    /// The lights whose directly lit surfaces are reached by connections
+    /// (`lit_surface_technique`): every scattering vertex connects to a point each of them
+    /// lights, and they take no share of the continuation (integrator::path, `connect`).
+    pub connections: Vec<Footprint>,
     /// The bright spheres (emitting, or lit directly by point and spot lights), aimed at
     /// by cones (`lit_sphere_sampling`; integrator::direction::Cones).
     pub spheres: Vec<LitSphere>,
@@ -545,25 +545,35 @@ fn direction_plan(
     notes: &mut Vec<String>,
 ) -> Option<DirectionPlan> {
     let aimed = aimed_lights(scene, lights, medium, notes).unwrap_or_default();
-    let mut footprints = footprint_lights(scene, lights, &aimed, surfaces, notes);
-    let connect = !footprints.is_empty()
-        && match scene.render.lit_surface_technique {
-            LitSurfaceTechniqueChoice::Connection => true,
-            LitSurfaceTechniqueChoice::Continuation => false,
-            // Measured (docs/PERFORMANCE.md, fourteenth session): connections paid 1.3x to
-            // 1.5x at equal time where the mixture aims at one light, and lost 0.75x to
-            // 0.9x where it aims at two or three.
-            LitSurfaceTechniqueChoice::Auto => aimed.len() == 1,
-        };
+    let technique = scene.render.lit_surface_technique;
+    // Where nothing is aimed at, a spot that is the scene's one light, for connections
+    // (its pool is then all the light after one bounce), where shadow rays through the
+    // medium cost no tracking. Measured, docs/PERFORMANCE.md, fifteenth session: 1.48x at
+    // equal time on a spot in height fog and 1.14x on one over surfaces; 0.87x in noise
+    // fog (ratio tracking), and 0.96x to 1.06x beside other lights.
+    let lone_spot = aimed.is_empty()
+        && lights.len() == 1
+        && matches!(scene.lights[lights[0]], crate::light::Light::Spot(_))
+        && medium.is_none_or(|m| m.transmittance == TransmittanceEstimator::Analytic)
+        && technique != LitSurfaceTechniqueChoice::Continuation;
+    let lit = footprint_lights(scene, lights, &aimed, lone_spot, surfaces, notes);
+    let connect = match technique {
+        LitSurfaceTechniqueChoice::Connection => true,
+        LitSurfaceTechniqueChoice::Continuation => false,
+        // Measured (docs/PERFORMANCE.md, fourteenth session): connections paid 1.3x to
+        // 1.5x at equal time where the mixture aims at one light, and lost 0.75x to 0.9x
+        // where it aims at two or three (fifteenth session: a spot's alone too).
+        LitSurfaceTechniqueChoice::Auto => aimed.len() == 1 || lone_spot,
+    };
+    let (connections, mut footprints) = if connect {
+        (lit, Vec::new())
+    } else {
+        (Vec::new(), lit)
+    };
     // Connections leave the continuation to the other techniques, so a lit sphere's cone
-    // stays for their lights too.
-    let spheres = lit_spheres(
-        scene,
-        lights,
-        if connect { &[] } else { &footprints },
-        notes,
-    );
-    if aimed.is_empty() && footprints.is_empty() && spheres.is_empty() {
+    // stays for their lights.
+    let spheres = lit_spheres(scene, lights, &footprints, notes);
+    if aimed.is_empty() && footprints.is_empty() && connections.is_empty() && spheres.is_empty() {
         return None;
     }
     Footprint::shares(&mut footprints, &scene.lights);
@@ -579,7 +589,7 @@ fn direction_plan(
         reach,
         lights: aimed,
         footprints,
-        connect,
+        connections,
         spheres,
         guide: None,
     })
@@ -737,16 +747,19 @@ fn lit_spheres(
 /// the sky) and one that gained (8.6 times), not derived.
 pub const LIT_SPHERE_MIN_CONTRAST: f64 = 2.0;
 
-/// The footprints of the mixture, where a path can continue from a vertex to a lit surface
-/// and gather there (surfaces, max_depth >= 2): with `lit_surface_sampling = "on"` every
-/// point and spot light; with "auto" those of them the mixture aims at (`aimed`: lights in
-/// fog thick enough, where the footprints were measured to pay, docs/PERFORMANCE.md);
-/// none with "off" or `direction_sampling = "bsdf"`. `surfaces`: the box of every surface
+/// The footprints, where a path can continue from a vertex to a lit surface and gather
+/// there (surfaces, max_depth >= 2): with `lit_surface_sampling = "on"` every point and
+/// spot light; with "auto" those of them the mixture aims at (`aimed`: lights in fog thick
+/// enough, where the footprints were measured to pay, docs/PERFORMANCE.md) or, with
+/// `lone_spot`, the scene's one light, a spot where nothing is aimed at (for connections);
+/// none with
+/// "off" or `direction_sampling = "bsdf"`. `surfaces`: the box of every surface
 /// ([`surface_bounds`]), which a point light's footprint emits towards.
 fn footprint_lights(
     scene: &Scene,
     lights: &[usize],
     aimed: &[usize],
+    lone_spot: bool,
     surfaces: Option<(glam::DVec3, glam::DVec3)>,
     notes: &mut Vec<String>,
 ) -> Vec<Footprint> {
@@ -764,13 +777,11 @@ fn footprint_lights(
         }
         return Vec::new();
     }
-    let candidates = if choice == LitSurfaceSamplingChoice::On {
-        lights
-    } else {
-        aimed
-    };
-    candidates
+    // Auto: the lights aimed at, and the lone spot where nothing is (for connections).
+    let lone_spot = lone_spot && choice == LitSurfaceSamplingChoice::Auto;
+    lights
         .iter()
+        .filter(|&&i| choice == LitSurfaceSamplingChoice::On || aimed.contains(&i) || lone_spot)
         .filter_map(|&i| Footprint::of(i, &scene.lights[i], surfaces))
         .collect()
 }
@@ -923,6 +934,14 @@ impl fmt::Display for Plan {
             None => writeln!(f, "  medium: none")?,
         }
         match &self.direction {
+            Some(d)
+                if d.lights.is_empty()
+                    && d.footprints.is_empty()
+                    && d.guide.is_none()
+                    && d.spheres.is_empty() =>
+            {
+                writeln!(f, "  directions: BSDF/phase sampling alone")?
+            }
             Some(d) if d.lights.is_empty() && d.footprints.is_empty() && d.guide.is_none() => {
                 writeln!(
                     f,
@@ -945,9 +964,7 @@ impl fmt::Display for Plan {
                     ))
                     .collect::<String>(),
                 d.footprints.iter().map(|f| f.light).collect::<Vec<_>>(),
-                if d.connect {
-                    " (by connections: each scattering vertex connects to a point each of these lights lights, beside the continuation)".to_string()
-                } else if d.lights.len() > 1 && !d.footprints.is_empty() {
+                if d.lights.len() > 1 && !d.footprints.is_empty() {
                     format!(
                         " (together as one more light: 1/{} of their and the aims' part)",
                         d.lights.len() + 1
@@ -966,6 +983,17 @@ impl fmt::Display for Plan {
                 }
             )?,
             None => writeln!(f, "  directions: BSDF/phase sampling alone")?,
+        }
+        if let Some(d) = self
+            .direction
+            .as_ref()
+            .filter(|d| !d.connections.is_empty())
+        {
+            writeln!(
+                f,
+                "  surfaces lit by lights {:?}: by connections (each scattering vertex connects to a point each of these lights lights first, beside the continuation; balance heuristic)",
+                d.connections.iter().map(|c| c.light).collect::<Vec<_>>()
+            )?;
         }
         if let Some(spp) = self.guide_training {
             writeln!(

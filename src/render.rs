@@ -173,7 +173,7 @@ impl Settings {
                     lights: Vec::new(),
                     reach: Vec::new(),
                     footprints: Vec::new(),
-                    connect: false,
+                    connections: Vec::new(),
                     spheres: Vec::new(),
                     guide: None,
                 })

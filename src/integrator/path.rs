@@ -1503,6 +1503,7 @@ impl<'a, 'r> Path<'a, 'r> {
         (!self.aims.is_empty()
             || !self.cones.is_empty()
             || !dp.footprints.is_empty()
+            || !dp.connections.is_empty()
             || self.guide_cdf.is_some())
         .then_some(dp)
     }
@@ -1517,7 +1518,7 @@ impl<'a, 'r> Path<'a, 'r> {
     fn fractions(&self, dp: &DirectionPlan) -> Fractions {
         let present = [
             !self.aims.is_empty(),
-            !dp.footprints.is_empty() && !dp.connect,
+            !dp.footprints.is_empty(),
             self.guide_cdf.is_some(),
         ];
         let cones = if self.cones.is_empty() {
@@ -1648,10 +1649,10 @@ impl<'a, 'r> Path<'a, 'r> {
     #[inline(always)]
     fn connect(&mut self, at: Vertex<'_, 'a>, mixing: Option<&'a DirectionPlan>) {
         self.connected = false;
-        let Some(dp) = mixing.filter(|dp| dp.connect) else {
+        let Some(dp) = mixing.filter(|dp| !dp.connections.is_empty()) else {
             return;
         };
-        if dp.footprints.is_empty() || self.events >= self.plan.max_depth {
+        if self.events >= self.plan.max_depth {
             return;
         }
         self.connected = true;
@@ -1659,7 +1660,7 @@ impl<'a, 'r> Path<'a, 'r> {
             Vertex::Medium { p, .. } => p,
             Vertex::Surface { sp, .. } => sp.p,
         };
-        for fp in &dp.footprints {
+        for fp in &dp.connections {
             self.rng.fit_in_run(3);
             let (u1, u2, u3) = (self.rng.f64(), self.rng.f64(), self.rng.f32());
             let w_s = fp.emit(u1, u2).as_vec3();
@@ -1737,7 +1738,17 @@ impl<'a, 'r> Path<'a, 'r> {
                 continue;
             }
             let t_yl = self.tr_from_surface(&y, ls.wi, ls.p);
-            let add = contrib * (rr * (t_xy * t_yl) as f32);
+            // The continuation's own footprints (those of its mixture) reach y too: their
+            // part of its density, evaluated only for a connection that got this far (a
+            // query per footprint). The roulette above decided on the weight without it,
+            // which bounds the weight with it.
+            let p_foot = self.footprint_term(mixing, x, y.p, y.ng);
+            let mis = if p_foot > 0.0 {
+                (dens + p_cont) / (dens + p_cont + p_foot)
+            } else {
+                1.0
+            };
+            let add = contrib * (rr * (t_xy * t_yl * mis) as f32);
             self.add_light(add);
             self.note(|| format!("connection to {} lit by light {}: + {add}", y.p, fp.light));
         }
@@ -2177,7 +2188,7 @@ impl<'a, 'r> Path<'a, 'r> {
             }
             let mut contrib = self.beta * material.eval(wo, ls.wi, sp.ns) * ls.li * cos;
             if let Some((dp, p_prev)) = against
-                && let Some(fp) = dp.footprints.iter().find(|f| f.light == li)
+                && let Some(fp) = dp.connections.iter().find(|f| f.light == li)
             {
                 let dens = fp.density(self.prev_p.as_dvec3(), sp.p.as_dvec3(), sp.ng.as_dvec3());
                 if dens > 0.0 {

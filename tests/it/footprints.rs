@@ -272,10 +272,10 @@ fn footprints_by_either_technique_render_the_image_of_footprints_off() {
             let scene = verity::Scene::build(&d).unwrap();
             let plan = Plan::of(&scene);
             let dp = plan.direction.as_ref();
-            let n_fp = dp.map_or(0, |dp| dp.footprints.len());
+            let n_fp = dp.map_or(0, |dp| dp.footprints.len() + dp.connections.len());
             assert_eq!(n_fp > 0, mode == "on", "{label} {mode}: {plan}");
             assert_eq!(
-                dp.is_some_and(|dp| dp.connect),
+                dp.is_some_and(|dp| !dp.connections.is_empty()),
                 mode == "on" && technique == "connection",
                 "{label} {mode} {technique}: {plan}"
             );
@@ -311,7 +311,13 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
         let lights = p
             .direction
             .as_ref()
-            .map(|dp| dp.footprints.iter().map(|f| f.light).collect::<Vec<_>>())
+            .map(|dp| {
+                dp.footprints
+                    .iter()
+                    .chain(&dp.connections)
+                    .map(|f| f.light)
+                    .collect::<Vec<_>>()
+            })
             .filter(|l| !l.is_empty());
         (lights, p.to_string())
     };
@@ -326,9 +332,12 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     // Auto: where the mixture aims at the lights (fog thick enough at them).
     assert_eq!(plan(&thick, "auto", "auto").0, Some(vec![0, 1]));
     assert_eq!(plan(&thin, "auto", "auto").0, None);
-    // Without fog auto leaves them off; "on" turns them on anyway.
-    assert_eq!(plan(&room(SPOT), "auto", "auto").0, None);
-    assert_eq!(plan(&room(SPOT), "on", "auto").0, Some(vec![0]));
+    // Without fog auto leaves them off (but for a lone spot's connections, below); "on"
+    // turns them on anyway.
+    let two = format!("{}{POINT}", room(SPOT));
+    assert_eq!(plan(&two, "auto", "auto").0, None);
+    assert_eq!(plan(&two, "on", "auto").0, Some(vec![0, 1]));
+    assert_eq!(plan(&room(SPOT), "auto", "auto").0, Some(vec![0]));
     assert_eq!(plan(&thin, "on", "auto").0, Some(vec![0, 1]));
     // "off", and BSDF sampling alone, leave them out.
     assert_eq!(plan(&thick, "off", "auto").0, None);
@@ -364,7 +373,10 @@ fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_lig
             technique,
         );
         let p = Plan::of(&verity::Scene::build(&d).unwrap());
-        let connect = p.direction.as_ref().is_some_and(|dp| dp.connect);
+        let connect = p
+            .direction
+            .as_ref()
+            .is_some_and(|dp| !dp.connections.is_empty());
         (connect, p.to_string())
     };
     let fog = "[medium]\ndensity = 0.3\nalbedo = 0.8\n";
@@ -374,7 +386,7 @@ fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_lig
     let (connect, text) = plan(&one, "auto");
     assert!(connect, "{text}");
     assert!(
-        text.contains("at the surfaces lit by lights [0] (by connections: "),
+        text.contains("surfaces lit by lights [0]: by connections ("),
         "{text}"
     );
     // The connections take no share of the continuation, so the lit ball keeps its cone.
@@ -388,8 +400,155 @@ fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_lig
     let (connect, text) = plan(&two, "connection");
     assert!(connect, "{text}");
     assert!(!text.contains("one more light"), "{text}");
-    // Nothing to connect to without footprints (no fog: auto aims at nothing).
-    assert!(!plan(&room(SPOT), "connection").0);
+    // Nothing to connect to without footprints: no fog, two lights (auto aims at nothing).
+    assert!(!plan(&format!("{}{POINT}", room(SPOT)), "connection").0);
+}
+
+#[test]
+fn a_lone_spot_connects_where_nothing_is_aimed_at_and_renders_the_image_without() {
+    let plan = |text: &str, technique: &str| {
+        let mut d = common::desc(text);
+        d.render.lit_surface_technique = word(
+            verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
+            technique,
+        );
+        let p = Plan::of(&verity::Scene::build(&d).unwrap());
+        let dp = p.direction.as_ref();
+        (
+            dp.map(|dp| dp.connections.iter().map(|f| f.light).collect::<Vec<_>>())
+                .unwrap_or_default(),
+            dp.is_some_and(|dp| !dp.lights.is_empty() || !dp.footprints.is_empty()),
+            p.to_string(),
+        )
+    };
+    let thin = "[medium]\ndensity = 0.001\nalbedo = 0.8\n";
+    let noise = "[medium]\ndensity = 0.001\nalbedo = 0.8\nnoise = { frequency = 0.8, amplitude = 0.5, octaves = 2 }\n";
+    // A spot alone, without fog or in fog too thin to aim at: connections, and nothing
+    // in the continuation's mixture.
+    for text in [room(SPOT), format!("{}{thin}", room(SPOT))] {
+        let (connections, mixture, shown) = plan(&text, "auto");
+        assert_eq!(connections, vec![0], "{shown}");
+        assert!(!mixture, "{shown}");
+        assert!(
+            shown.contains("surfaces lit by lights [0]: by connections"),
+            "{shown}"
+        );
+    }
+    // Not beside another light, not with shadow rays that track noise, not for a point
+    // light, not with the continuation asked for.
+    let none = [
+        (format!("{}{POINT}", room(SPOT)), "auto"),
+        (format!("{}{noise}", room(SPOT)), "auto"),
+        (room(POINT), "auto"),
+        (room(SPOT), "continuation"),
+    ];
+    for (text, technique) in &none {
+        let (connections, mixture, shown) = plan(text, technique);
+        assert!(connections.is_empty() && !mixture, "{technique}: {shown}");
+    }
+    // Unbiased: the lone spot's connections, in fog too thin to aim at, against none.
+    let fog = format!(
+        "{}[medium]\ndensity = 0.05\nalbedo = 0.8\ng = 0.3\n",
+        room(SPOT)
+    );
+    assert_eq!(plan(&fog, "auto").0, vec![0]);
+    let render = |mode: &str, seed: u64| {
+        let mut d = common::desc(&fog);
+        d.render.spp = 512;
+        d.render.seed = seed;
+        d.render.lit_surface_sampling =
+            word(verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES, mode);
+        common::blocks(&common::run(&verity::Scene::build(&d).unwrap(), None), 4)
+    };
+    let failures = common::block_departures(
+        "a lone spot's connections against none,",
+        &render("off", 41),
+        &render("auto", 42),
+        4.5,
+    );
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The image of `scene` through `plan`: blocks as [`common::blocks`] gives them, from each
+/// pixel's samples' mean and variance of the mean.
+fn blocks_with_plan(scene: &verity::Scene, plan: Plan, nb: usize) -> Vec<(f64, f64)> {
+    use verity::render::{Settings, sample_pixel};
+    let (w, h) = (scene.render.width as usize, scene.render.height as usize);
+    let spp = scene.render.spp;
+    let settings = Settings::Path(Box::new(plan));
+    let mut out = vec![(0.0, 0.0); nb * nb + 1];
+    let mut counts = vec![0usize; nb * nb + 1];
+    let mut c = verity::integrator::path::Counters::default();
+    for y in 0..h {
+        for x in 0..w {
+            let (mut s1, mut s2) = (0.0, 0.0);
+            for k in 0..u64::from(spp) {
+                let v = sample_pixel(scene, &settings, x, y, k, &mut c)[0];
+                s1 += v;
+                s2 += v * v;
+            }
+            let n = f64::from(spp);
+            let mean = s1 / n;
+            let var_of_mean = (s2 / n - mean * mean).max(0.0) / (n - 1.0);
+            let b = (y * nb / h) * nb + x * nb / w;
+            for k in [b, nb * nb] {
+                out[k].0 += mean;
+                out[k].1 += var_of_mean;
+                counts[k] += 1;
+            }
+        }
+    }
+    for (o, &n) in out.iter_mut().zip(&counts) {
+        let n = n as f64;
+        *o = (o.0 / n, o.1 / (n * n));
+    }
+    out
+}
+
+/// A plan the rules never make, which the integrator must still get right: one light's lit
+/// surfaces reached by connections (a point light's), another's by the continuation's
+/// mixture (a spot's). A connection then weighs the continuation's chance of reaching its
+/// point through the mixture's footprints too; leaving that out counts light twice, here by
+/// 0.24% of the image (z 1 at this spp: below what the test resolves, as the mixture's
+/// footprints take a small share). Dropping the continuation's complementary weight
+/// (`surface_lights`) fails it.
+#[test]
+fn connections_beside_footprints_in_the_mixture_render_the_image_of_footprints_off() {
+    // The point light beside the spot: its connections draw points in the spot's pool,
+    // where the spot's footprint in the mixture has a density larger than the point's.
+    let beside = "[[light]]\nkind = \"point\"\nposition = [0.3, 3.1, 0.15]\nintensity = 20.0\n";
+    let text = format!(
+        "{}{beside}[medium]\ndensity = 0.3\nalbedo = 0.8\ng = 0.3\n",
+        room(SPOT)
+    );
+    let with = |mode: &str, seed: u64| {
+        let mut d = common::desc(&text);
+        d.render.spp = 256;
+        d.render.seed = seed;
+        d.render.lit_surface_sampling =
+            word(verity::scene::desc::LIT_SURFACE_SAMPLING_CHOICES, mode);
+        d.render.lit_surface_technique = word(
+            verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
+            "continuation",
+        );
+        let scene = verity::Scene::build(&d).unwrap();
+        let plan = Plan::of(&scene);
+        (scene, plan)
+    };
+    let (scene_off, off) = with("off", 31);
+    let (scene_mixed, mut mixed) = with("on", 32);
+    let dp = mixed.direction.as_mut().expect("a mixture");
+    assert_eq!(dp.footprints.len(), 2, "{off}");
+    let point = dp.footprints.remove(1);
+    assert_eq!(point.light, 1);
+    dp.connections.push(point);
+    Footprint::shares(&mut dp.footprints, &scene_mixed.lights);
+    let nb = 4;
+    let a = blocks_with_plan(&scene_off, off, nb);
+    let b = blocks_with_plan(&scene_mixed, mixed, nb);
+    let failures =
+        common::block_departures("connections beside footprints against off,", &a, &b, 4.5);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 /// Far from the origin a hit point's rounding exceeds 1e-4 of a short distance: a light 5

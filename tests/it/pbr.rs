@@ -1378,7 +1378,7 @@ fn equiangular_samples_towards_an_emitting_square_in_fog_alone_and_in_mis() {
         let text = fog_emitter_text(3).replace("albedo = 0.0", "albedo = 0.5").replace(
             "[render]",
             &format!(
-                "[render]\ndirection_sampling = \"mixture\"\nlit_surface_sampling = \"on\"\nemitter_equiangular = \"{on}\""
+                "[render]\ndirection_sampling = \"mixture\"\nlit_surface_sampling = \"on\"\nlit_surface_technique = \"continuation\"\nemitter_equiangular = \"{on}\""
             ),
         );
         scene(&format!(

@@ -41,7 +41,8 @@ fn cones_on_render_the_image_of_cones_off() {
 
 /// A ball in thin fog, a spot aimed at it from the camera's side: the fog around the ball
 /// is lit by the beam and by the ball. Independent numbers, so the film's variance is the
-/// estimator's.
+/// estimator's; no connections to the lit points (a lone spot's, under auto), which reach
+/// the ball's lit side too: the cones against the phase function alone.
 const BALL_IN_FOG: &str = r#"
 [render]
 width = 32
@@ -49,6 +50,7 @@ height = 24
 max_depth = 2
 spp = 256
 sampler = "independent"
+lit_surface_sampling = "off"
 
 [camera]
 eye = [0.0, 1.0, 5.0]
@@ -285,7 +287,8 @@ fn the_plan_aims_at_the_spheres_its_lights_light() {
                 .map(|s| (s.centre.x, s.radius))
                 .collect::<Vec<_>>()
         });
-        (spheres, p.to_string())
+        // A mixture without spheres (a lone spot's connections) aims at none.
+        (spheres.filter(|s| !s.is_empty()), p.to_string())
     };
     // The ball in the cone and the lamp (it emits), not the ball outside the cone.
     let (spheres, text) = plan(BALLS, "auto", "auto");
