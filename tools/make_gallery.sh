@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 spp=${1:-256}
 cargo build --release --quiet
-verity=target/release/verity
+verity="${CARGO_TARGET_DIR:-target}/release/verity"
 out=docs/gallery
 mkdir -p "$out"
 tmp=$(mktemp -d)
