@@ -546,15 +546,17 @@ fn direction_plan(
 ) -> Option<DirectionPlan> {
     let aimed = aimed_lights(scene, lights, medium, notes).unwrap_or_default();
     let technique = scene.render.lit_surface_technique;
-    // Where nothing is aimed at, a spot that is the scene's one light, for connections
-    // (its pool is then all the light after one bounce), where shadow rays through the
-    // medium cost no tracking. Measured, docs/PERFORMANCE.md, fifteenth session: 1.48x at
-    // equal time on a spot in height fog and 1.14x on one over surfaces; 0.87x in noise
-    // fog (ratio tracking), and 0.96x to 1.06x beside other lights.
+    // Where nothing is aimed at, a spot that is the scene's one light, in fog, for
+    // connections (its pool is then all the light after one bounce), where shadow rays
+    // through the medium cost no tracking. Measured, docs/PERFORMANCE.md, fifteenth
+    // session: 1.48x at equal time on a spot in height fog, 4x on a ball in thin fog;
+    // 0.87x in noise fog (ratio tracking), 0.96x to 1.06x beside other lights. Without fog
+    // 1.14x for 1.31x the time per sample: left out, as surfaces-only scenes keep their
+    // time.
     let lone_spot = aimed.is_empty()
         && lights.len() == 1
         && matches!(scene.lights[lights[0]], crate::light::Light::Spot(_))
-        && medium.is_none_or(|m| m.transmittance == TransmittanceEstimator::Analytic)
+        && medium.is_some_and(|m| m.transmittance == TransmittanceEstimator::Analytic)
         && technique != LitSurfaceTechniqueChoice::Continuation;
     let lit = footprint_lights(scene, lights, &aimed, lone_spot, surfaces, notes);
     let connect = match technique {
@@ -751,7 +753,8 @@ pub const LIT_SPHERE_MIN_CONTRAST: f64 = 2.0;
 /// there (surfaces, max_depth >= 2): with `lit_surface_sampling = "on"` every point and
 /// spot light; with "auto" those of them the mixture aims at (`aimed`: lights in fog thick
 /// enough, where the footprints were measured to pay, docs/PERFORMANCE.md) or, with
-/// `lone_spot`, the scene's one light, a spot where nothing is aimed at (for connections);
+/// `lone_spot`, the scene's one light, a spot in fog where nothing is aimed at (for
+/// connections);
 /// none with
 /// "off" or `direction_sampling = "bsdf"`. `surfaces`: the box of every surface
 /// ([`surface_bounds`]), which a point light's footprint emits towards.

@@ -332,12 +332,9 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     // Auto: where the mixture aims at the lights (fog thick enough at them).
     assert_eq!(plan(&thick, "auto", "auto").0, Some(vec![0, 1]));
     assert_eq!(plan(&thin, "auto", "auto").0, None);
-    // Without fog auto leaves them off (but for a lone spot's connections, below); "on"
-    // turns them on anyway.
-    let two = format!("{}{POINT}", room(SPOT));
-    assert_eq!(plan(&two, "auto", "auto").0, None);
-    assert_eq!(plan(&two, "on", "auto").0, Some(vec![0, 1]));
-    assert_eq!(plan(&room(SPOT), "auto", "auto").0, Some(vec![0]));
+    // Without fog auto leaves them off; "on" turns them on anyway.
+    assert_eq!(plan(&room(SPOT), "auto", "auto").0, None);
+    assert_eq!(plan(&room(SPOT), "on", "auto").0, Some(vec![0]));
     assert_eq!(plan(&thin, "on", "auto").0, Some(vec![0, 1]));
     // "off", and BSDF sampling alone, leave them out.
     assert_eq!(plan(&thick, "off", "auto").0, None);
@@ -400,8 +397,8 @@ fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_lig
     let (connect, text) = plan(&two, "connection");
     assert!(connect, "{text}");
     assert!(!text.contains("one more light"), "{text}");
-    // Nothing to connect to without footprints: no fog, two lights (auto aims at nothing).
-    assert!(!plan(&format!("{}{POINT}", room(SPOT)), "connection").0);
+    // Nothing to connect to without footprints (no fog: auto aims at nothing).
+    assert!(!plan(&room(SPOT), "connection").0);
 }
 
 #[test]
@@ -423,24 +420,24 @@ fn a_lone_spot_connects_where_nothing_is_aimed_at_and_renders_the_image_without(
     };
     let thin = "[medium]\ndensity = 0.001\nalbedo = 0.8\n";
     let noise = "[medium]\ndensity = 0.001\nalbedo = 0.8\nnoise = { frequency = 0.8, amplitude = 0.5, octaves = 2 }\n";
-    // A spot alone, without fog or in fog too thin to aim at: connections, and nothing
-    // in the continuation's mixture.
-    for text in [room(SPOT), format!("{}{thin}", room(SPOT))] {
-        let (connections, mixture, shown) = plan(&text, "auto");
-        assert_eq!(connections, vec![0], "{shown}");
-        assert!(!mixture, "{shown}");
-        assert!(
-            shown.contains("surfaces lit by lights [0]: by connections"),
-            "{shown}"
-        );
-    }
-    // Not beside another light, not with shadow rays that track noise, not for a point
-    // light, not with the continuation asked for.
+    // A spot alone in fog too thin to aim at: connections, and nothing in the
+    // continuation's mixture.
+    let (connections, mixture, shown) = plan(&format!("{}{thin}", room(SPOT)), "auto");
+    assert_eq!(connections, vec![0], "{shown}");
+    assert!(!mixture, "{shown}");
+    assert!(
+        shown.contains("surfaces lit by lights [0]: by connections"),
+        "{shown}"
+    );
+    // Not without fog (surfaces-only scenes keep their time), not beside another light,
+    // not with shadow rays that track noise, not for a point light, not with the
+    // continuation asked for.
     let none = [
-        (format!("{}{POINT}", room(SPOT)), "auto"),
+        (room(SPOT), "auto"),
+        (format!("{}{POINT}{thin}", room(SPOT)), "auto"),
         (format!("{}{noise}", room(SPOT)), "auto"),
-        (room(POINT), "auto"),
-        (room(SPOT), "continuation"),
+        (format!("{}{thin}", room(POINT)), "auto"),
+        (format!("{}{thin}", room(SPOT)), "continuation"),
     ];
     for (text, technique) in &none {
         let (connections, mixture, shown) = plan(text, technique);
