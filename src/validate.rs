@@ -421,9 +421,19 @@ fn measure(
     let m = metrics::compute(&r, &p, w, h, None)?;
     let (mean_path, mean_raster) = (mean(&p), mean(&r));
     let avg = |x: [f64; 3]| (x[0] + x[1] + x[2]) / 3.0;
+    // The truth's image mean within 4 standard errors of 0 is black for the bias: a ratio
+    // to it says nothing (an environment boxed in, seen by a stray path, gave +3.2e7%).
+    let path_sigma = path
+        .film
+        .variance()
+        .iter()
+        .map(|v| v.iter().map(|&c| f64::from(c)).sum::<f64>() / 3.0)
+        .sum::<f64>()
+        .sqrt()
+        / (w * h) as f64;
     let relative_bias = match (avg(mean_path), avg(mean_raster)) {
         (0.0, 0.0) => Some(0.0),
-        (0.0, _) => None,
+        (p, _) if p.abs() <= 4.0 * path_sigma => None,
         (p, r) => Some(r / p - 1.0),
     };
     // The noise floor: the mean of the two pixel means' variances over pixels and channels.

@@ -245,3 +245,27 @@ fn the_cli_prints_the_table_and_the_next_step() {
     assert_eq!((exr.width, exr.height), (12, 8));
     assert_eq!(exr.sample_count.unwrap()[0], 2.0);
 }
+
+#[test]
+fn a_truth_black_within_its_noise_has_no_relative_bias() {
+    // distance_fog's environment alone: the inward box hides it from every path but a
+    // stray one, so the truth's image mean is a speck and a ratio to it says nothing (it
+    // printed +3.2e7%). The row says "n/a", as for an exactly black truth; the other rows
+    // keep their bias.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut d = verity::SceneDesc::load(&root.join("scenes/distance_fog.toml")).unwrap();
+    d.render.spp = 16;
+    let tmp = tempfile::tempdir().unwrap();
+    let report = validate(&d, &opts(tmp.path()), &AtomicBool::new(false)).unwrap();
+    let row = |name: &str| report.rows.iter().find(|r| r.name == name).unwrap();
+    let env = row("environment alone");
+    let sum = |m: [f64; 3]| m[0] + m[1] + m[2];
+    assert!(
+        sum(env.mean_path) > 0.0 && sum(env.mean_path) < 1e-5 * sum(env.mean_raster),
+        "{:?} against {:?}",
+        env.mean_path,
+        env.mean_raster
+    );
+    assert_eq!(env.relative_bias, None);
+    assert!(row("whole model").relative_bias.is_some_and(|b| b < -0.2));
+}
