@@ -14,7 +14,9 @@ mkdir -p "$out"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 md="$out/gallery.md"
-: > "$md"
+# Written aside and moved into place at the end: a run that fails (a validate error,
+# under set -e) leaves the gallery as it was.
+: > "$tmp/gallery.md"
 for name in distance_fog gamma height_fog spot line_light noise_fog showcase; do
   extra=()
   [ "$name" = showcase ] && extra=(--width 200 --height 112)
@@ -29,6 +31,7 @@ for name in distance_fog gamma height_fog spot line_light noise_fog showcase; do
     echo
     grep '^|' "$tmp/$name.txt" | sed 's/ [0-9][0-9]-[a-z0-9-]*\.png |$/ |/' | cut -d'|' -f1-9 | sed 's/$/|/'
     echo
-  } >> "$md"
+  } >> "$tmp/gallery.md"
 done
+mv "$tmp/gallery.md" "$md"
 echo "wrote $md"
