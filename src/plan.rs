@@ -754,10 +754,8 @@ pub const LIT_SPHERE_MIN_CONTRAST: f64 = 2.0;
 /// spot light; with "auto" those of them the mixture aims at (`aimed`: lights in fog thick
 /// enough, where the footprints were measured to pay, docs/PERFORMANCE.md) or, with
 /// `lone_spot`, the scene's one light, a spot in fog where nothing is aimed at (for
-/// connections);
-/// none with
-/// "off" or `direction_sampling = "bsdf"`. `surfaces`: the box of every surface
-/// ([`surface_bounds`]), which a point light's footprint emits towards.
+/// connections); none with "off" or `direction_sampling = "bsdf"`. `surfaces`: the box
+/// of every surface ([`surface_bounds`]), which a point light's footprint emits towards.
 fn footprint_lights(
     scene: &Scene,
     lights: &[usize],
@@ -936,15 +934,14 @@ impl fmt::Display for Plan {
             )?,
             None => writeln!(f, "  medium: none")?,
         }
-        match &self.direction {
-            Some(d)
-                if d.lights.is_empty()
-                    && d.footprints.is_empty()
-                    && d.guide.is_none()
-                    && d.spheres.is_empty() =>
-            {
-                writeln!(f, "  directions: BSDF/phase sampling alone")?
-            }
+        // A plan of connections alone continues by the BSDF or phase function alone.
+        let mixture = self.direction.as_ref().filter(|d| {
+            !(d.lights.is_empty()
+                && d.footprints.is_empty()
+                && d.guide.is_none()
+                && d.spheres.is_empty())
+        });
+        match mixture {
             Some(d) if d.lights.is_empty() && d.footprints.is_empty() && d.guide.is_none() => {
                 writeln!(
                     f,

@@ -422,7 +422,7 @@ fn measure(
     let (mean_path, mean_raster) = (mean(&p), mean(&r));
     let avg = |x: [f64; 3]| (x[0] + x[1] + x[2]) / 3.0;
     // The truth's image mean within 4 standard errors of 0 is black for the bias: a ratio
-    // to it says nothing (an environment boxed in, seen by a stray path, gave +3.2e7%).
+    // to it says nothing (an environment boxed in, seen by a stray path, gave +5.2e7%).
     let path_sigma = path
         .film
         .variance()

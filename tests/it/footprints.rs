@@ -361,15 +361,20 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     assert!(!text.contains("one more light"), "{text}");
 }
 
+/// The plan of `text` with `lit_surface_technique` set to the word `technique`.
+fn plan_with_technique(text: &str, technique: &str) -> Plan {
+    let mut d = common::desc(text);
+    d.render.lit_surface_technique = word(
+        verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
+        technique,
+    );
+    Plan::of(&verity::Scene::build(&d).unwrap())
+}
+
 #[test]
 fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_light() {
     let plan = |text: &str, technique: &str| {
-        let mut d = common::desc(text);
-        d.render.lit_surface_technique = word(
-            verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
-            technique,
-        );
-        let p = Plan::of(&verity::Scene::build(&d).unwrap());
+        let p = plan_with_technique(text, technique);
         let connect = p
             .direction
             .as_ref()
@@ -404,12 +409,7 @@ fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_lig
 #[test]
 fn a_lone_spot_connects_where_nothing_is_aimed_at_and_renders_the_image_without() {
     let plan = |text: &str, technique: &str| {
-        let mut d = common::desc(text);
-        d.render.lit_surface_technique = word(
-            verity::scene::desc::LIT_SURFACE_TECHNIQUE_CHOICES,
-            technique,
-        );
-        let p = Plan::of(&verity::Scene::build(&d).unwrap());
+        let p = plan_with_technique(text, technique);
         let dp = p.direction.as_ref();
         (
             dp.map(|dp| dp.connections.iter().map(|f| f.light).collect::<Vec<_>>())
