@@ -256,6 +256,13 @@ struct RenderArgs {
     /// HOST:PORT (default 127.0.0.1:14158). No viewer there is a warning, not an error.
     #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = verity::tev::DEFAULT_ADDRESS)]
     tev: Option<String>,
+    /// Keep only part of the light (the rest is traced and estimated as usual, with the same
+    /// random numbers, so the parts of a render add up to it): order=N (light that
+    /// scattered N times on its way to the camera: 1 is single scattering and direct
+    /// lighting), light=N (the scene's light N, as -v numbers them), environment, emission;
+    /// joined by commas, e.g. order=1,light=0. Terms of one kind are alternatives.
+    #[arg(long, value_name = "TERMS")]
+    only: Option<String>,
 }
 
 /// Set by the first Ctrl-C (or SIGTERM): the render stops after its current pass and writes.
@@ -420,6 +427,9 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
         desc.render.seed = s;
     }
     apply_estimator_flags(&mut desc, a)?;
+    if let Some(o) = &a.only {
+        desc.render.only = Some(verity::scene::desc::Only::parse(o).map_err(anyhow::Error::msg)?);
+    }
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
@@ -430,6 +440,9 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
         t => t.map(Duration::from_secs_f64),
     };
     let scene = Scene::build(&desc)?;
+    if let Some(only) = &scene.render.only {
+        check_only(only, &scene)?;
+    }
     if !a.quiet {
         for n in &scene.notes {
             eprintln!("note: {n}");
@@ -535,9 +548,36 @@ fn cmd_render(a: &RenderArgs) -> Result<()> {
             s.seconds,
             s.rays() as f64 / s.seconds / 1e6
         );
+        if let Some(only) = &scene.render.only {
+            eprintln!(
+                "  (the image holds only the light --only {} keeps)",
+                only.word()
+            );
+        }
         if let Some(e) = target_error {
             report_target_error(&result, e);
         }
+    }
+    Ok(())
+}
+
+/// Refuses an `--only` that cannot apply to this scene: a light it does not have, or the
+/// raster integrator (which has no paths to take apart).
+fn check_only(only: &verity::scene::desc::Only, scene: &Scene) -> Result<()> {
+    if scene.render.integrator != verity::scene::desc::IntegratorKind::Path {
+        bail!(
+            "--only takes the path integrator's light apart; this scene has [render] integrator = \"raster\" (remove the key or --only)"
+        );
+    }
+    let n = scene.lights.len();
+    if let Some(&l) = only.lights.iter().find(|&&l| l >= n) {
+        if n == 0 {
+            bail!("--only light={l}: the scene has no lights");
+        }
+        bail!(
+            "--only light={l}: the scene has {n} light(s), numbered 0 to {} (`render -v` lists them)",
+            n - 1
+        );
     }
     Ok(())
 }

@@ -513,4 +513,6 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
             IntegratorKind::Raster => 0.0,
         }
     ) + &raster
+        // Only where set, so that whole renders keep the fingerprint they had.
+        + &r.only.as_ref().map_or(String::new(), |o| format!(" only={}", o.word()))
 }

@@ -71,6 +71,7 @@ use crate::medium::{
 };
 use crate::plan::{DirectionPlan, DistanceSampling, EmitterSampling, MediumPlan, Plan};
 use crate::scene::Scene;
+use crate::scene::desc::LightSource;
 
 /// A scattering vertex a connection leaves from.
 #[derive(Clone, Copy)]
@@ -605,6 +606,8 @@ struct Path<'a, 'r> {
     ray: Ray,
     /// Radiance gathered so far.
     l: Vec3,
+    /// The part of it the film keeps (`render --only`; unused without).
+    kept: Vec3,
     /// Path throughput.
     beta: Vec3,
     prev: Prev,
@@ -761,6 +764,7 @@ impl<'a, 'r> Path<'a, 'r> {
             trace,
             ray,
             l: Vec3::ZERO,
+            kept: Vec3::ZERO,
             beta: Vec3::ONE,
             prev: Prev::Camera,
             prev_p: Vec3::ZERO,
@@ -822,9 +826,22 @@ impl<'a, 'r> Path<'a, 'r> {
 
     /// Adds a light's contribution to the sample (and to the roulette's scale).
     #[inline(always)]
-    fn add_light(&mut self, add: Vec3) {
-        self.l += add;
+    fn add_light(&mut self, add: Vec3, order: u32, source: LightSource) {
+        self.gather(add, order, source);
         self.added_max = self.added_max.max(add.max_element());
+    }
+
+    /// Adds a contribution of this order (scattering events between its source and the
+    /// camera) from this source to the radiance, and to the part the film keeps
+    /// (`render --only`).
+    #[inline(always)]
+    fn gather(&mut self, add: Vec3, order: u32, source: LightSource) {
+        self.l += add;
+        if let Some(only) = &self.scene.render.only
+            && only.keeps(order, source)
+        {
+            self.kept += add;
+        }
     }
 
     /// Follows the path to its end: segment after segment, each through the medium to a
@@ -885,7 +902,11 @@ impl<'a, 'r> Path<'a, 'r> {
                 };
             }
         }
-        self.l
+        if self.scene.render.only.is_some() {
+            self.kept
+        } else {
+            self.l
+        }
     }
 
     /// The closest surface along the ray.
@@ -1109,8 +1130,9 @@ impl<'a, 'r> Path<'a, 'r> {
 
     /// Whether a collision on the current segment could add anything: a continuation
     /// that gathers (not the last event), or light gathered at the collision itself (an
-    /// emitting surface's next-event estimation, or the free-flight technique, used for a
-    /// light unless equiangular samples cover it here).
+    /// emitting surface's next-event estimation, the environment's at the last event, or
+    /// the free-flight technique, used for a light unless equiangular samples cover it
+    /// here).
     #[inline(always)]
     fn collision_can_gather(&self, vol: Volume<'a>) -> bool {
         let max = self.plan.max_depth;
@@ -1125,6 +1147,7 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(EmitterSampling::Mis | EmitterSampling::LightOnly)
         ) && !self.scene.emitters.is_empty();
         emitters_sampled
+            || self.plan.has_environment
             || vol.plan.sampling != DistanceSampling::Equiangular
             || self.eq.len() < self.plan.lights.len()
             || self.eq.iter().any(Option::is_none)
@@ -1191,7 +1214,7 @@ impl<'a, 'r> Path<'a, 'r> {
                 shadow_medium_atten(self.scene, &vol, (p, sigma_t), &ls, self.rng, self.c);
             let tr = tr_cam.then(tr_light).value();
             let add = self.beta * ls.li * (f * tr).as_vec3() * rr;
-            self.add_light(add);
+            self.add_light(add, self.events + 1, LightSource::Light(li));
             self.note(|| {
                 format!(
                     "light {li} ({}) in-scattered at t={t} (equiangular, weight {w}): + {add}",
@@ -1281,7 +1304,7 @@ impl<'a, 'r> Path<'a, 'r> {
         let tr_light = shadow_point_atten(self.scene, &vol, (x, at.sigma), y.p, self.rng, self.c);
         let tr = at.atten.then(tr_light).value();
         let add = self.beta * le * (f * tr).as_vec3();
-        self.l += add;
+        self.gather(add, self.events + 1, LightSource::Emission);
         self.note(|| {
             format!(
                 "emitter point {} in-scattered at t={t} (equiangular, weight {w}): + {add}",
@@ -1375,7 +1398,7 @@ impl<'a, 'r> Path<'a, 'r> {
             let contrib = contrib * rr;
             let tr =
                 shadow_medium_atten(self.scene, &vol, (p, sigma_p), &ls, self.rng, self.c).value();
-            self.add_light(contrib * tr as f32);
+            self.add_light(contrib * tr as f32, self.events, LightSource::Light(li));
             self.note(|| {
                 format!(
                     "light {li} ({}) at the collision (free flight, weight {w}): + {}",
@@ -1396,11 +1419,36 @@ impl<'a, 'r> Path<'a, 'r> {
             self.connect(Vertex::Medium { p, d, vol }, mixing);
         }
         if last {
+            self.medium_environment(vol, p);
             let m = self.plan.max_depth;
             self.note(|| format!("max_depth {m} reached"));
             return Next::End;
         }
         self.continue_from_medium(vol, p, mixing)
+    }
+
+    /// The environment's light scattered at the last event's collision at p, which has no
+    /// continuation to escape towards it (a collision before the last gathers it that
+    /// way): one direction from the phase function (weight 1), the transmittance out of the
+    /// medium along it, 0 where a surface is in the way.
+    #[inline(always)]
+    fn medium_environment(&mut self, vol: Volume<'a>, p: Vec3) {
+        if !self.plan.has_environment {
+            return;
+        }
+        self.rng.fit_in_run(2);
+        let (u1, u2) = (self.rng.f64(), self.rng.f64());
+        let (wi, _) = phase::hg_sample(self.ray.d.as_dvec3(), vol.m.g(), u1, u2);
+        let ls = crate::light::LightSample {
+            wi: wi.as_vec3(),
+            dist: f32::INFINITY,
+            p,
+            li: self.scene.environment,
+        };
+        let tr = shadow_medium_to(self.scene, &vol, p, &ls, self.rng, self.c);
+        let add = self.beta * self.scene.environment * tr as f32;
+        self.gather(add, self.events, LightSource::Environment);
+        self.note(|| format!("environment scattered at the last collision, towards {wi}: + {add}"));
     }
 
     /// Next-event estimation of the emitting triangles at a medium collision at p: one
@@ -1457,7 +1505,7 @@ impl<'a, 'r> Path<'a, 'r> {
         }
         let tr = shadow_medium(self.scene, &vol, p, es.p, self.rng, self.c);
         let add = contrib * tr as f32;
-        self.l += add;
+        self.gather(add, self.events, LightSource::Emission);
         self.note(|| {
             format!(
                 "emitter point {} from the collision (weight {w}): + {add}",
@@ -1749,7 +1797,7 @@ impl<'a, 'r> Path<'a, 'r> {
                 1.0
             };
             let add = contrib * (rr * (t_xy * t_yl * mis) as f32);
-            self.add_light(add);
+            self.add_light(add, self.events + 1, LightSource::Light(fp.light));
             self.note(|| format!("connection to {} lit by light {}: + {add}", y.p, fp.light));
         }
     }
@@ -2000,7 +2048,7 @@ impl<'a, 'r> Path<'a, 'r> {
             ) as f32,
         };
         let add = self.beta * self.scene.environment * w;
-        self.l += add;
+        self.gather(add, self.events, LightSource::Environment);
         self.note(|| format!("escaped: environment (weight {w}): + {add}"));
     }
 
@@ -2085,7 +2133,7 @@ impl<'a, 'r> Path<'a, 'r> {
             },
         };
         let add = self.beta * le * w;
-        self.l += add;
+        self.gather(add, self.events, LightSource::Emission);
         self.note(|| format!("emitting surface (weight {w}): + {add}"));
     }
 
@@ -2160,7 +2208,7 @@ impl<'a, 'r> Path<'a, 'r> {
         }
         let tr = self.tr_from_surface(sp, es.wi, es.p) as f32;
         let add = self.beta * f * es.le * (cos * w * tr / es.pdf);
-        self.l += add;
+        self.gather(add, self.events, LightSource::Emission);
         self.note(|| format!("emitter point {} (weight {w}): + {add}", es.p));
     }
 
@@ -2217,7 +2265,7 @@ impl<'a, 'r> Path<'a, 'r> {
                     }
                     None => 1.0,
                 };
-                self.add_light(contrib * tr);
+                self.add_light(contrib * tr, self.events, LightSource::Light(li));
                 self.note(|| format!("light {li} ({}): + {}", light.kind_name(), contrib * tr));
             } else {
                 self.note(|| format!("light {li} ({}): occluded", light.kind_name()));
@@ -2261,7 +2309,7 @@ impl<'a, 'r> Path<'a, 'r> {
             None => 1.0,
         };
         let add = self.beta * f * self.scene.environment * (wi.dot(sp.ns) * w * tr / pdf_light);
-        self.l += add;
+        self.gather(add, self.events, LightSource::Environment);
         self.note(|| format!("environment towards {wi} (weight {w}): + {add}"));
     }
 

@@ -19,6 +19,7 @@ mod guiding;
 mod interrupt;
 mod jitter;
 mod media;
+mod only;
 mod pbr;
 mod properties;
 mod raster;

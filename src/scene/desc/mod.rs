@@ -47,10 +47,11 @@ pub use render::{
     EmitterEquiangularChoice, EquiangularPhaseChoice, GUIDING_CHOICES, GuidingChoice,
     IntegratorKind, JITTER_CHOICES, JitterChoice, LINE_SAMPLING_CHOICES,
     LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES,
-    LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
+    LightSource, LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
     LitSurfaceTechniqueChoice, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, MediumSamplingChoice,
-    MediumSplitChoice, RenderDesc, SAMPLER_CHOICES, SHADOW_ROULETTE, SamplerChoice,
-    TRANSMITTANCE_CHOICES, TransmittanceChoice, pick, shadow_roulette_ok, shadow_roulette_word,
+    MediumSplitChoice, ONLY_TERMS, Only, RenderDesc, SAMPLER_CHOICES, SHADOW_ROULETTE,
+    SamplerChoice, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick, shadow_roulette_ok,
+    shadow_roulette_word,
 };
 
 /// The whole scene file, validated value by value.

@@ -302,6 +302,95 @@ pub struct RenderDesc {
     /// added is traced with probability in proportion; 0 traces every shadow ray. None:
     /// "auto" ([`SHADOW_ROULETTE`] where a medium scatters, 0 elsewhere; crate::plan).
     pub shadow_roulette: Option<f64>,
+    /// The contributions the film keeps (`render --only`; not a scene-file key): None keeps
+    /// them all.
+    pub only: Option<Only>,
+}
+
+/// Where a contribution's light comes from, for [`Only`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightSource {
+    /// A light, by its index in the scene's lights (as `render -v` numbers them).
+    Light(usize),
+    /// The environment's radiance.
+    Environment,
+    /// An emitting surface.
+    Emission,
+}
+
+/// The part of the light a render keeps (`render --only`): by the number of scattering
+/// events between the source and the camera (its order: a surface reflection or a collision
+/// in the medium each count one, the collision that scatters a light's in-scattering
+/// included; 0 is the environment or an emitting surface seen directly), and by its source.
+/// Every path is traced and every estimate made as without it, with the same random
+/// numbers, so the parts of a render add up to the render; only the kept ones reach the
+/// film.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Only {
+    /// The orders kept; empty: every order.
+    pub orders: Vec<u32>,
+    /// The lights kept, by index; with `environment` and `emission` empty and false: every
+    /// source.
+    pub lights: Vec<usize>,
+    pub environment: bool,
+    pub emission: bool,
+}
+
+/// What `--only` takes, for messages.
+pub const ONLY_TERMS: &str = "order=N (scattering events between the source and the camera), light=N (the scene's light N, as `render -v` numbers them), environment or emission, joined by commas";
+
+impl Only {
+    /// `order=1,light=0`, ...: terms of one kind are alternatives, of two kinds both must
+    /// hold.
+    pub fn parse(text: &str) -> Result<Only, String> {
+        let mut only = Only::default();
+        for term in text.split(',').map(str::trim) {
+            let number = |v: &str| {
+                v.parse::<u32>().map_err(|_| {
+                    format!("--only `{term}`: `{v}` is not a whole number of 0 or more")
+                })
+            };
+            match term.split_once('=').map(|(k, v)| (k.trim(), v.trim())) {
+                Some(("order", v)) => only.orders.push(number(v)?),
+                Some(("light", v)) => only.lights.push(number(v)? as usize),
+                None if term == "environment" => only.environment = true,
+                None if term == "emission" => only.emission = true,
+                _ => return Err(format!("--only `{term}` is not a term: {ONLY_TERMS}")),
+            }
+        }
+        only.orders.sort_unstable();
+        only.orders.dedup();
+        only.lights.sort_unstable();
+        only.lights.dedup();
+        Ok(only)
+    }
+
+    /// Whether a contribution of this order from this source is kept.
+    #[inline]
+    pub fn keeps(&self, order: u32, source: LightSource) -> bool {
+        let any_source = self.lights.is_empty() && !self.environment && !self.emission;
+        (self.orders.is_empty() || self.orders.contains(&order))
+            && (any_source
+                || match source {
+                    LightSource::Light(i) => self.lights.contains(&i),
+                    LightSource::Environment => self.environment,
+                    LightSource::Emission => self.emission,
+                })
+    }
+
+    /// The terms in one canonical order (`order=0,order=2,light=1,emission`), for the
+    /// settings' fingerprint and the messages.
+    pub fn word(&self) -> String {
+        let mut terms: Vec<String> = self.orders.iter().map(|o| format!("order={o}")).collect();
+        terms.extend(self.lights.iter().map(|l| format!("light={l}")));
+        if self.environment {
+            terms.push("environment".into());
+        }
+        if self.emission {
+            terms.push("emission".into());
+        }
+        terms.join(",")
+    }
 }
 
 impl RenderDesc {
@@ -340,6 +429,7 @@ impl Default for RenderDesc {
             jitter: JitterChoice::Auto,
             lit_sphere_sampling: LitSphereSamplingChoice::Auto,
             shadow_roulette: None,
+            only: None,
         }
     }
 }
@@ -480,7 +570,44 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
         } else {
             d.shadow_roulette
         },
+        only: None,
     };
     t.finish(RENDER_KEYS)?;
     Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{LightSource, Only};
+
+    #[test]
+    fn only_keeps_either_term_of_a_kind_and_both_kinds() {
+        let o = Only::parse(" order=2, light=1,order=0,light=1").unwrap();
+        assert_eq!(o.word(), "order=0,order=2,light=1");
+        assert!(o.keeps(0, LightSource::Light(1)) && o.keeps(2, LightSource::Light(1)));
+        assert!(!o.keeps(1, LightSource::Light(1)), "order 1 is not kept");
+        assert!(!o.keeps(2, LightSource::Light(0)), "light 0 is not kept");
+        assert!(!o.keeps(2, LightSource::Environment) && !o.keeps(2, LightSource::Emission));
+        let sources = Only::parse("environment,emission").unwrap();
+        assert!(
+            sources.keeps(7, LightSource::Environment) && sources.keeps(0, LightSource::Emission)
+        );
+        assert!(!sources.keeps(1, LightSource::Light(0)));
+        let orders = Only::parse("order=1").unwrap();
+        assert!(
+            orders.keeps(1, LightSource::Light(5)) && orders.keeps(1, LightSource::Environment)
+        );
+        assert!(!orders.keeps(2, LightSource::Emission));
+        for bad in [
+            "",
+            "order",
+            "order=",
+            "order=1.5",
+            "light=-2",
+            "lights=1",
+            "order=1,,light=0",
+        ] {
+            assert!(Only::parse(bad).is_err(), "{bad:?} was accepted");
+        }
+    }
 }
