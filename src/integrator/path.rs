@@ -963,7 +963,9 @@ impl<'a, 'r> Path<'a, 'r> {
         }
         if vol.plan.split {
             if !self.collision_can_gather(vol) {
-                // A collision here would end the path with nothing gathered.
+                // A collision here would end the path with nothing gathered but the
+                // environment, which the segment gathers without one.
+                self.segment_environment(vol, t_far);
                 self.beta *= vol.segment_tr(self.seg.as_ref(), (o, d, t_far), self.rng) as f32;
                 self.note(|| {
                     "no collision could gather: throughput times the segment's transmittance".into()
@@ -1130,9 +1132,9 @@ impl<'a, 'r> Path<'a, 'r> {
 
     /// Whether a collision on the current segment could add anything: a continuation
     /// that gathers (not the last event), or light gathered at the collision itself (an
-    /// emitting surface's next-event estimation, the environment's at the last event, or
-    /// the free-flight technique, used for a light unless equiangular samples cover it
-    /// here).
+    /// emitting surface's next-event estimation, or the free-flight technique, used for a
+    /// light unless equiangular samples cover it here). The environment's light scattered
+    /// on a segment whose collision could not gather is `segment_environment`'s.
     #[inline(always)]
     fn collision_can_gather(&self, vol: Volume<'a>) -> bool {
         let max = self.plan.max_depth;
@@ -1147,7 +1149,6 @@ impl<'a, 'r> Path<'a, 'r> {
             Some(EmitterSampling::Mis | EmitterSampling::LightOnly)
         ) && !self.scene.emitters.is_empty();
         emitters_sampled
-            || self.plan.has_environment
             || vol.plan.sampling != DistanceSampling::Equiangular
             || self.eq.len() < self.plan.lights.len()
             || self.eq.iter().any(Option::is_none)
@@ -1429,10 +1430,50 @@ impl<'a, 'r> Path<'a, 'r> {
 
     /// The environment's light scattered at the last event's collision at p, which has no
     /// continuation to escape towards it (a collision before the last gathers it that
-    /// way): one direction from the phase function (weight 1), the transmittance out of the
-    /// medium along it, 0 where a surface is in the way.
+    /// way).
     #[inline(always)]
     fn medium_environment(&mut self, vol: Volume<'a>, p: Vec3) {
+        self.environment_at(vol, p, self.beta, self.events);
+    }
+
+    /// The environment's light scattered on the last segment where no collision is placed
+    /// (it would be the last event, with nothing else to gather): a place drawn as a
+    /// collision's given one on the segment, its probability and the albedo the weight (in
+    /// noise fog free flight's own collision, or none), then `environment_at` there. A collision placed on the last segment for another
+    /// reason gathers it itself (`medium_environment`), never both.
+    #[inline(always)]
+    fn segment_environment(&mut self, vol: Volume<'a>, t_far: f64) {
+        // After the last event (the last surface's continuation, kept for the escape's
+        // weight) a scattering would be one too many.
+        if !self.plan.has_environment || self.events >= self.plan.max_depth {
+            return;
+        }
+        let (o, d) = (self.ray.o.as_dvec3(), self.ray.d.as_dvec3());
+        // A closed form: a place given a collision, weighted by its probability; noise: free
+        // flight's own collision (delta tracking), or none.
+        let (t, p_collide) = if vol.m.has_closed_form() {
+            let u = self.rng.f64();
+            match vol.collision_in(self.seg.as_ref(), (o, d, t_far), u) {
+                Some(place) => place,
+                None => return,
+            }
+        } else {
+            match vol.free_flight(self.seg.as_ref(), (o, d, t_far), self.rng) {
+                FreeFlight::Scatter { t } => (t, 1.0),
+                FreeFlight::Pass => return,
+            }
+        };
+        let p = self.ray.o + self.ray.d * t as f32;
+        let beta = self.beta * (vol.m.albedo() * p_collide).as_vec3();
+        self.environment_at(vol, p, beta, self.events + 1);
+    }
+
+    /// The environment seen from a scattering point p in the medium, with throughput
+    /// `beta` there: one direction from the phase function (weight 1: no other technique
+    /// gathers it here), the transmittance out of the medium along it, 0 where a surface
+    /// is in the way.
+    #[inline(always)]
+    fn environment_at(&mut self, vol: Volume<'a>, p: Vec3, beta: Vec3, order: u32) {
         if !self.plan.has_environment {
             return;
         }
@@ -1446,9 +1487,9 @@ impl<'a, 'r> Path<'a, 'r> {
             li: self.scene.environment,
         };
         let tr = shadow_medium_to(self.scene, &vol, p, &ls, self.rng, self.c);
-        let add = self.beta * self.scene.environment * tr as f32;
-        self.gather(add, self.events, LightSource::Environment);
-        self.note(|| format!("environment scattered at the last collision, towards {wi}: + {add}"));
+        let add = beta * self.scene.environment * tr as f32;
+        self.gather(add, order, LightSource::Environment);
+        self.note(|| format!("the environment scattered at {p}, towards {wi}: + {add}"));
     }
 
     /// Next-event estimation of the emitting triangles at a medium collision at p: one

@@ -84,16 +84,19 @@ fn orders_0_and_1_are_what_max_depth_1_renders() {
     // counted at its order. Labelling a light's next-event estimate at the second vertex
     // as order 1 adds its whole indirect light (z in the hundreds); so does dropping the
     // environment a collision at the last event scatters.
-    for only in ["light=0", "light=1", "light=2", "environment"] {
-        let deep = render_only(
-            "bench/three_lights_fog",
-            (24, 16),
-            256,
-            3,
-            &format!("order=0,order=1,{only}"),
-        );
-        let direct = render_only("bench/three_lights_fog", (24, 16), 256, 1, only);
-        let bad = block_departures(only, &blocks(&direct, 4), &blocks(&deep, 4), 4.5);
+    // Noise fog takes its collisions by delta tracking: the environment there too.
+    let cases = [
+        ("bench/three_lights_fog", "light=0"),
+        ("bench/three_lights_fog", "light=1"),
+        ("bench/three_lights_fog", "light=2"),
+        ("bench/three_lights_fog", "environment"),
+        ("noise_fog", "environment"),
+    ];
+    for (name, only) in cases {
+        let deep = render_only(name, (24, 16), 256, 3, &format!("order=0,order=1,{only}"));
+        let direct = render_only(name, (24, 16), 256, 1, only);
+        let label = format!("{name} {only}");
+        let bad = block_departures(&label, &blocks(&direct, 4), &blocks(&deep, 4), 4.5);
         assert!(bad.is_empty(), "{}", bad.join("\n"));
     }
 }
