@@ -1439,8 +1439,9 @@ impl<'a, 'r> Path<'a, 'r> {
     /// The environment's light scattered on the last segment where no collision is placed
     /// (it would be the last event, with nothing else to gather): a place drawn as a
     /// collision's given one on the segment, its probability and the albedo the weight (in
-    /// noise fog free flight's own collision, or none), then `environment_at` there. A collision placed on the last segment for another
-    /// reason gathers it itself (`medium_environment`), never both.
+    /// noise fog free flight's own collision, or none), then `environment_at` there. A
+    /// collision placed on the last segment for another reason gathers it itself
+    /// (`medium_environment`), never both.
     #[inline(always)]
     fn segment_environment(&mut self, vol: Volume<'a>, t_far: f64) {
         // After the last event (the last surface's continuation, kept for the escape's
