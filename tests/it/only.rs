@@ -5,10 +5,10 @@
 //! (another plan, other paths: a z-test).
 
 use crate::common::cli::{code_and_text, listing};
-use crate::common::{block_departures, blocks, example, run};
-use verity::Scene;
+use crate::common::{block_departures, blocks, desc, example, run};
 use verity::render::RenderResult;
 use verity::scene::desc::Only;
+use verity::{Scene, SceneDesc};
 
 fn render_only(
     name: &str,
@@ -17,11 +17,46 @@ fn render_only(
     max_depth: u32,
     only: &str,
 ) -> RenderResult {
-    let mut desc = example(name, "auto", (w, h), spp, 3);
+    render_desc(example(name, "auto", (w, h), spp, 3), max_depth, only)
+}
+
+fn render_desc(mut desc: SceneDesc, max_depth: u32, only: &str) -> RenderResult {
     desc.render.max_depth = max_depth;
     desc.render.only = (!only.is_empty()).then(|| Only::parse(only).unwrap());
     run(&Scene::build(&desc).unwrap(), Some(2))
 }
+
+/// A directional light and the environment over a floor in a box of fog: a light the
+/// equiangular samples cannot aim at, which the collisions gather by free flight.
+const SUN_IN_FOG: &str = r#"
+    [render]
+    width = 24
+    height = 16
+    spp = 256
+    seed = 5
+    [camera]
+    eye = [0.0, 1.5, 6.0]
+    target = [0.0, 0.5, 0.0]
+    fov_y = 50.0
+    [environment]
+    radiance = 0.3
+    [[material]]
+    name = "floor"
+    albedo = 0.6
+    [[object]]
+    shape = "plane"
+    scale = 10.0
+    material = "floor"
+    [[light]]
+    kind = "directional"
+    direction = [0.3, -1.0, -0.2]
+    irradiance = 2.0
+    [medium]
+    density = 0.3
+    albedo = 0.8
+    g = 0.3
+    bounds = { min = [-10.0, 0.0, -10.0], max = [10.0, 4.0, 10.0] }
+"#;
 
 /// The per-pixel means of the renders that keep `parts`, summed, against the whole render:
 /// equal to the rounding of f32 sums. Returns each part's image mean.
@@ -96,6 +131,13 @@ fn orders_0_and_1_are_what_max_depth_1_renders() {
         let deep = render_only(name, (24, 16), 256, 3, &format!("order=0,order=1,{only}"));
         let direct = render_only(name, (24, 16), 256, 1, only);
         let label = format!("{name} {only}");
+        let bad = block_departures(&label, &blocks(&direct, 4), &blocks(&deep, 4), 4.5);
+        assert!(bad.is_empty(), "{}", bad.join("\n"));
+    }
+    for only in ["light=0", "environment"] {
+        let deep = render_desc(desc(SUN_IN_FOG), 3, &format!("order=0,order=1,{only}"));
+        let direct = render_desc(desc(SUN_IN_FOG), 1, only);
+        let label = format!("a sun in fog, {only}");
         let bad = block_departures(&label, &blocks(&direct, 4), &blocks(&deep, 4), 4.5);
         assert!(bad.is_empty(), "{}", bad.join("\n"));
     }
