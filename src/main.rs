@@ -259,8 +259,9 @@ struct RenderArgs {
     /// Keep only part of the light (the rest is traced and estimated as usual, with the same
     /// random numbers, so the parts of a render add up to it): order=N (light that
     /// scattered N times on its way to the camera: 1 is single scattering and direct
-    /// lighting), light=N (the scene's light N, as -v numbers them), environment, emission;
-    /// joined by commas, e.g. order=1,light=0. Terms of one kind are alternatives.
+    /// lighting), light=N (the scene's light N: its [[light]] tables from 0 in file order,
+    /// then the imported glTF lights), environment, emission; joined by commas, e.g.
+    /// order=1,light=0. Terms of one kind are alternatives.
     #[arg(long, value_name = "TERMS")]
     only: Option<String>,
 }
@@ -575,7 +576,7 @@ fn check_only(only: &verity::scene::desc::Only, scene: &Scene) -> Result<()> {
             bail!("--only light={l}: the scene has no lights");
         }
         bail!(
-            "--only light={l}: the scene has {n} light(s), numbered 0 to {} (`render -v` lists them)",
+            "--only light={l}: the scene has {n} light(s), numbered 0 to {} (its [[light]] tables in file order, then the imported glTF lights)",
             n - 1
         );
     }

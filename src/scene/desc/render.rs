@@ -310,7 +310,8 @@ pub struct RenderDesc {
 /// Where a contribution's light comes from, for [`Only`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LightSource {
-    /// A light, by its index in the scene's lights (as `render -v` numbers them).
+    /// A light, by its index in the scene's lights: the [[light]] tables from 0 in file
+    /// order, then the imported glTF lights.
     Light(usize),
     /// The environment's radiance.
     Environment,
@@ -337,7 +338,7 @@ pub struct Only {
 }
 
 /// What `--only` takes, for messages.
-pub const ONLY_TERMS: &str = "order=N (scattering events between the source and the camera), light=N (the scene's light N, as `render -v` numbers them), environment or emission, joined by commas";
+pub const ONLY_TERMS: &str = "order=N (scattering events between the source and the camera), light=N (the scene's light N: its [[light]] tables from 0 in file order, then the imported glTF lights), environment or emission, joined by commas";
 
 impl Only {
     /// `order=1,light=0`, ...: terms of one kind are alternatives, of two kinds both must
