@@ -1420,7 +1420,9 @@ impl<'a, 'r> Path<'a, 'r> {
             self.connect(Vertex::Medium { p, d, vol }, mixing);
         }
         if last {
-            self.medium_environment(vol, p);
+            // The environment's light scattered here: no continuation will escape towards
+            // it (a collision before the last gathers it that way).
+            self.environment_at(vol, p, self.beta, self.events);
             let m = self.plan.max_depth;
             self.note(|| format!("max_depth {m} reached"));
             return Next::End;
@@ -1428,20 +1430,12 @@ impl<'a, 'r> Path<'a, 'r> {
         self.continue_from_medium(vol, p, mixing)
     }
 
-    /// The environment's light scattered at the last event's collision at p, which has no
-    /// continuation to escape towards it (a collision before the last gathers it that
-    /// way).
-    #[inline(always)]
-    fn medium_environment(&mut self, vol: Volume<'a>, p: Vec3) {
-        self.environment_at(vol, p, self.beta, self.events);
-    }
-
     /// The environment's light scattered on the last segment where no collision is placed
     /// (it would be the last event, with nothing else to gather): a place drawn as a
     /// collision's given one on the segment, its probability and the albedo the weight (in
     /// noise fog free flight's own collision, or none), then `environment_at` there. A
     /// collision placed on the last segment for another reason gathers it itself
-    /// (`medium_environment`), never both.
+    /// (`medium_event`), never both.
     #[inline(always)]
     fn segment_environment(&mut self, vol: Volume<'a>, t_far: f64) {
         // After the last event (the last surface's continuation, kept for the escape's

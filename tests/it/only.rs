@@ -100,8 +100,7 @@ fn the_parts_of_a_render_by_order_and_by_source_add_up_to_it() {
     assert!(means[..4].iter().all(|&m| m > 0.0), "{means:?}");
     assert_eq!(means[4], 0.0, "no emitting surface: {means:?}");
     // Terms of two kinds both hold: each light's orders add up to it.
-    let light1: Vec<String> = (0..=3).map(|o| format!("light=1,order={o}")).collect();
-    let mut light1 = light1;
+    let mut light1: Vec<String> = (0..=3).map(|o| format!("light=1,order={o}")).collect();
     light1.extend(["light=0", "light=2", "environment"].map(String::from));
     parts_add_up("bench/three_lights_fog", &light1);
 
@@ -120,36 +119,58 @@ fn orders_0_and_1_are_what_max_depth_1_renders() {
     // as order 1 adds its whole indirect light (z in the hundreds); so does dropping the
     // environment a collision at the last event scatters.
     // Noise fog takes its collisions by delta tracking: the environment there too.
+    let example = |name: &str| example(name, "auto", (24, 16), 256, 3);
     let cases = [
-        ("bench/three_lights_fog", "light=0"),
-        ("bench/three_lights_fog", "light=1"),
-        ("bench/three_lights_fog", "light=2"),
-        ("bench/three_lights_fog", "environment"),
-        ("noise_fog", "environment"),
+        (
+            "bench/three_lights_fog",
+            example("bench/three_lights_fog"),
+            "light=0",
+        ),
+        (
+            "bench/three_lights_fog",
+            example("bench/three_lights_fog"),
+            "light=1",
+        ),
+        (
+            "bench/three_lights_fog",
+            example("bench/three_lights_fog"),
+            "light=2",
+        ),
+        (
+            "bench/three_lights_fog",
+            example("bench/three_lights_fog"),
+            "environment",
+        ),
+        ("noise_fog", example("noise_fog"), "environment"),
+        ("a sun in fog", desc(SUN_IN_FOG), "light=0"),
+        ("a sun in fog", desc(SUN_IN_FOG), "environment"),
     ];
-    for (name, only) in cases {
-        let deep = render_only(name, (24, 16), 256, 3, &format!("order=0,order=1,{only}"));
-        let direct = render_only(name, (24, 16), 256, 1, only);
+    for (name, scene, only) in cases {
+        let deep = render_desc(scene.clone(), 3, &format!("order=0,order=1,{only}"));
+        let direct = render_desc(scene, 1, only);
         let label = format!("{name} {only}");
-        let bad = block_departures(&label, &blocks(&direct, 4), &blocks(&deep, 4), 4.5);
-        assert!(bad.is_empty(), "{}", bad.join("\n"));
-    }
-    for only in ["light=0", "environment"] {
-        let deep = render_desc(desc(SUN_IN_FOG), 3, &format!("order=0,order=1,{only}"));
-        let direct = render_desc(desc(SUN_IN_FOG), 1, only);
-        let label = format!("a sun in fog, {only}");
         let bad = block_departures(&label, &blocks(&direct, 4), &blocks(&deep, 4), 4.5);
         assert!(bad.is_empty(), "{}", bad.join("\n"));
     }
 }
 
-#[test]
-fn an_only_the_scene_cannot_take_is_refused_and_writes_nothing() {
-    let dir = tempfile::tempdir().unwrap();
+/// `verity render` of three lights in fog at 8x8 in `dir` with `--only ONLY` and `extra`:
+/// its exit code and its output.
+fn render_cli(dir: &std::path::Path, only: &str, extra: &[&str]) -> (Option<i32>, String) {
     let scene = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/scenes/bench/three_lights_fog.toml"
     );
+    let mut args = vec![
+        "render", scene, "--width", "8", "--height", "8", "--only", only,
+    ];
+    args.extend(extra);
+    code_and_text(dir, &args)
+}
+
+#[test]
+fn an_only_the_scene_cannot_take_is_refused_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
     let cases = [
         ("ordr=1", "is not a term"),
         ("order=-1", "is not a whole number"),
@@ -157,13 +178,7 @@ fn an_only_the_scene_cannot_take_is_refused_and_writes_nothing() {
         ("light=3", "the scene has 3 light(s), numbered 0 to 2"),
     ];
     for (only, expect) in cases {
-        let (code, text) = code_and_text(
-            dir.path(),
-            &[
-                "render", scene, "--spp", "1", "--width", "8", "--height", "8", "-q", "--only",
-                only, "-o", "out",
-            ],
-        );
+        let (code, text) = render_cli(dir.path(), only, &["--spp", "1", "-q", "-o", "out"]);
         assert_ne!(code, Some(0), "--only {only} was accepted:\n{text}");
         assert!(text.contains(expect), "--only {only}: {text}");
         if expect == "is not a term" {
@@ -178,51 +193,16 @@ fn an_only_the_scene_cannot_take_is_refused_and_writes_nothing() {
             listing(dir.path())
         );
     }
-    let (code, text) = code_and_text(
-        dir.path(),
-        &[
-            "render",
-            scene,
-            "--spp",
-            "4",
-            "--samples",
-            "0..2",
-            "--width",
-            "8",
-            "--height",
-            "8",
-            "--only",
-            "order=1,light=2",
-            "-o",
-            "out",
-        ],
-    );
+    let shard = ["--spp", "4", "--samples", "0..2", "-o", "out"];
+    let (code, text) = render_cli(dir.path(), "order=1,light=2", &shard);
     assert_eq!(code, Some(0), "{text}");
     assert!(
         text.contains("only the light --only order=1,light=2 keeps"),
         "{text}"
     );
     // Shards that kept different parts are not one render.
-    let (code, text) = code_and_text(
-        dir.path(),
-        &[
-            "render",
-            scene,
-            "--spp",
-            "4",
-            "--samples",
-            "2..4",
-            "--width",
-            "8",
-            "--height",
-            "8",
-            "-q",
-            "--only",
-            "order=2",
-            "-o",
-            "rest",
-        ],
-    );
+    let rest = ["--spp", "4", "--samples", "2..4", "-q", "-o", "rest"];
+    let (code, text) = render_cli(dir.path(), "order=2", &rest);
     assert_eq!(code, Some(0), "{text}");
     let (code, text) = code_and_text(dir.path(), &["merge", "out.exr", "rest.exr", "-o", "both"]);
     assert_ne!(
