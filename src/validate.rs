@@ -6,18 +6,21 @@
 //! | row | the variant (both integrators) | shows |
 //! |---|---|---|
 //! | whole model | the scene as given | the total error of the model |
-//! | light k alone | only light k; no environment, no medium | that light's model (falloff, closest point, missing shadows) |
-//! | line light k, closest point / analytic | only light k, with each `line_light` | the closest-point approximation against the closed form |
-//! | environment alone | no lights, no medium (if the environment is not black) | the unoccluded ambient term |
+//! | direct light only | `max_depth = 1` (if the scene's is more) | against the whole model: the cost of the light that scattered more than once, between surfaces and in the fog, which no term of the model holds |
+//! | light k alone | only light k; no environment, no medium; `max_depth = 1` | that light's model (falloff, closest point, missing shadows) |
+//! | line light k, closest point / analytic | only light k, with each `line_light`; `max_depth = 1` | the closest-point approximation against the closed form |
+//! | environment alone | no lights, no medium; `max_depth = 1` (if the environment is not black) | the unoccluded ambient term |
 //! | fog off | no medium (if the scene has one) | the surfaces' share of the error |
 //! | fog only | no lights, the medium (if it has one and the environment is not black) | the fog colour blend |
 //! | light leg through fog | `light_attenuation` flipped (if it has a medium) | ignoring, or including, fog between light and surface |
-//! | emitting surfaces alone | no lights, no environment, no medium (if a material has `emission`) | the raster model shows emission and lights nothing with it |
+//! | emitting surfaces alone | no lights, no environment, no medium; `max_depth = 1` (if a material has `emission`) | the raster model shows emission and lights nothing with it |
 //! | shadows on / off | `[raster] shadows` flipped (glTF materials and lights) | against the whole model: the cost of missing shadows |
-//! | direct light only | `max_depth = 1` in both (glTF materials) | against the whole model: the cost of the light between surfaces |
 //!
 //! Rows that isolate a light source (light k alone, environment alone, fog only) leave the
-//! emitting surfaces dark.
+//! emitting surfaces dark. Those that isolate a light's or the environment's model render
+//! its direct light alone (`max_depth = 1`): at the scene's depth the light it brings
+//! after more bounces, which the model has no term for, was counted as that model's error
+//! (the showcase's spot alone read -27% where its falloff is off by +0.3%).
 //!
 //! | file | what |
 //! |---|---|
@@ -152,6 +155,29 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
         "whole".into(),
         desc.clone(),
     );
+    // The light that scattered once, which is what a raster model's terms stand for; the
+    // rows that isolate one source below are made of it too, so that light that scattered
+    // more (between surfaces, in the fog) is not charged to a light's falloff.
+    let deeper = desc.render.max_depth > 1;
+    let direct = |d: &mut SceneDesc| d.render.max_depth = 1;
+    let depth_note = if deeper { "; max_depth = 1" } else { "" };
+    if deeper {
+        let mut d = desc.clone();
+        direct(&mut d);
+        let between = if desc.medium.is_some() {
+            "between surfaces and in the fog"
+        } else {
+            "between surfaces"
+        };
+        push(
+            "direct light only".into(),
+            format!(
+                "max_depth = 1: against the whole model, the cost of the light that scattered more than once ({between})"
+            ),
+            "direct".into(),
+            d,
+        );
+    }
 
     // Rows that isolate one light source leave the emitting surfaces dark.
     let emits = desc
@@ -171,6 +197,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
         d.environment = DVec3::ZERO;
         d.medium = None;
         dark(&mut d);
+        direct(&mut d);
         d
     };
     for (k, l) in desc.lights.iter().enumerate() {
@@ -190,7 +217,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
                 push(
                     format!("line light {n}, {label}"),
                     format!(
-                        "only light {n}, line_light = \"{}\"",
+                        "only light {n}, line_light = \"{}\"{depth_note}",
                         slug.replace('-', "_")
                     ),
                     format!("light-{n}-line-{slug}"),
@@ -200,7 +227,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
         } else {
             push(
                 format!("light {n} ({kind}) alone"),
-                format!("only light {n}; no environment, no medium"),
+                format!("only light {n}; no environment, no medium{depth_note}"),
                 format!("light-{n}-{}", kind.replace(' ', "-")),
                 alone(k),
             );
@@ -216,10 +243,12 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
         d.lights.clear();
         d.environment = DVec3::ZERO;
         d.medium = None;
+        direct(&mut d);
         push(
             "emitting surfaces alone".into(),
-            "no lights, no environment, no medium: the raster model lights nothing with emission"
-                .into(),
+            format!(
+                "no lights, no environment, no medium{depth_note}: the raster model lights nothing with emission"
+            ),
             "emitters".into(),
             d,
         );
@@ -232,9 +261,10 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
         d.lights.clear();
         d.medium = None;
         dark(&mut d);
+        direct(&mut d);
         push(
             "environment alone".into(),
-            "no lights, no medium: the ambient term".into(),
+            format!("no lights, no medium{depth_note}: the ambient term"),
             "environment".into(),
             d,
         );
@@ -294,17 +324,6 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
                     if d.raster.shadows { "no" } else { "the" }
                 ),
                 "shadows".into(),
-                d,
-            );
-        }
-        if desc.render.max_depth > 1 {
-            let mut d = desc.clone();
-            d.render.max_depth = 1;
-            push(
-                "direct light only".into(),
-                "max_depth = 1: against the whole model, the cost of the light between surfaces"
-                    .into(),
-                "direct".into(),
                 d,
             );
         }

@@ -60,12 +60,14 @@ fn validate_writes_every_file_and_its_numbers_are_compares() {
     let dir = tmp.path().join("out");
     let report = validate(&desc(SCENE), &opts(&dir), &AtomicBool::new(false)).unwrap();
 
-    // The rows: whole, the point light, the line light both ways, the environment.
+    // The rows: whole, its direct light (max_depth is 2), the point light, the line light
+    // both ways, the environment.
     let names: Vec<&str> = report.rows.iter().map(|r| r.name.as_str()).collect();
     assert_eq!(
         names,
         [
             "whole model",
+            "direct light only",
             "light 1 (point) alone",
             "line light 2, closest point",
             "line light 2, analytic",
@@ -190,8 +192,21 @@ fn fog_rows_follow_the_medium() {
     }
     assert!(rows.iter().all(|r| r.name == "fog only"
         || r.name == "whole model"
+        || r.name == "direct light only"
         || r.name == "light leg through fog"
         || r.desc.medium.is_none()));
+    // The direct light keeps the fog (its single scattering) and is the only row besides
+    // the lights' that leaves max_depth.
+    let direct = rows.iter().find(|r| r.name == "direct light only").unwrap();
+    assert!(direct.desc.medium.is_some() && direct.what.contains("in the fog"));
+    for r in &rows {
+        let isolates = r.name.starts_with("light ") && r.name != "light leg through fog"
+            || r.name.starts_with("line light")
+            || r.name == "environment alone"
+            || r.name == "direct light only";
+        let want = if isolates { 1 } else { 2 };
+        assert_eq!(r.desc.render.max_depth, want, "{}", r.name);
+    }
     let leg = rows
         .iter()
         .find(|r| r.name == "light leg through fog")
@@ -248,24 +263,94 @@ fn the_cli_prints_the_table_and_the_next_step() {
 
 #[test]
 fn a_truth_black_within_its_noise_has_no_relative_bias() {
-    // distance_fog's environment alone: the inward box hides it from every path but a
-    // stray one, so the truth's image mean is a speck and a ratio to it says nothing (it
-    // printed +3.2e7%). The row says "n/a", as for an exactly black truth; the other rows
-    // keep their bias.
+    // distance_fog lit by its environment alone, without its fog: the inward box hides it
+    // from every path but a stray one, so the truth's image mean is a speck and a ratio to it says nothing
+    // (its environment row printed +3.2e7% when that row had the scene's max_depth). The
+    // row says "n/a", as for an exactly black truth; a row with light keeps its bias.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut d = verity::SceneDesc::load(&root.join("scenes/distance_fog.toml")).unwrap();
     d.render.spp = 16;
+    let (lit, fog) = (d.lights.clone(), d.medium.take());
+    d.lights.clear();
     let tmp = tempfile::tempdir().unwrap();
     let report = validate(&d, &opts(tmp.path()), &AtomicBool::new(false)).unwrap();
-    let row = |name: &str| report.rows.iter().find(|r| r.name == name).unwrap();
-    let env = row("environment alone");
+    let whole = &report.rows[0];
     let sum = |m: [f64; 3]| m[0] + m[1] + m[2];
     assert!(
-        sum(env.mean_path) > 0.0 && sum(env.mean_path) < 1e-5 * sum(env.mean_raster),
+        sum(whole.mean_path) > 0.0 && sum(whole.mean_path) < 1e-5 * sum(whole.mean_raster),
         "{:?} against {:?}",
-        env.mean_path,
-        env.mean_raster
+        whole.mean_path,
+        whole.mean_raster
     );
-    assert_eq!(env.relative_bias, None);
-    assert!(row("whole model").relative_bias.is_some_and(|b| b < -0.2));
+    assert_eq!(whole.relative_bias, None);
+    (d.lights, d.medium) = (lit, fog);
+    d.render.spp = 4;
+    let report = validate(&d, &opts(tmp.path()), &AtomicBool::new(false)).unwrap();
+    assert!(report.rows[0].relative_bias.is_some_and(|b| b < -0.2));
+}
+
+#[test]
+fn a_lights_row_is_its_direct_light_and_the_bounces_have_a_row_of_their_own() {
+    // A point light inside an inward box of Lambert walls: nothing shadows it, so the raster
+    // model is exact for its direct light, sample by sample, while the walls light each
+    // other at max_depth 3, which no term of the model holds. The light's row must show
+    // the exact model (it charged the bounces to the light's falloff: -27% on the
+    // showcase's spot), and the bounces must show as the whole row's deficit against the
+    // direct light's.
+    let text = r#"
+[render]
+width = 24
+height = 16
+spp = 8
+max_depth = 3
+[camera]
+eye = [0.0, 0.0, 1.5]
+target = [0.0, 0.0, 0.0]
+fov_y = 70.0
+[[material]]
+name = "wall"
+albedo = 0.7
+[[object]]
+shape = "cube"
+scale = -2.0
+cull_back_faces = true
+material = "wall"
+[[light]]
+kind = "point"
+position = [0.3, 0.4, -0.2]
+intensity = 3.0
+"#;
+    let tmp = tempfile::tempdir().unwrap();
+    let report = validate(&desc(text), &opts(tmp.path()), &AtomicBool::new(false)).unwrap();
+    let names: Vec<&str> = report.rows.iter().map(|r| r.name.as_str()).collect();
+    assert_eq!(
+        names,
+        ["whole model", "direct light only", "light 1 (point) alone"]
+    );
+    let row = |name: &str| report.rows.iter().find(|r| r.name == name).unwrap();
+    for name in ["direct light only", "light 1 (point) alone"] {
+        let r = row(name);
+        assert!(
+            r.metrics.max_abs_error < 1e-5 && r.mean_path[0] > 1e-2,
+            "{name}: max error {} on a mean of {}",
+            r.metrics.max_abs_error,
+            r.mean_path[0]
+        );
+    }
+    // The raster model does not depend on max_depth; the truth gains the bounces, by many
+    // standard errors of its image mean (pixels independent, the raster image noiseless).
+    let (whole, direct) = (row("whole model"), row("direct light only"));
+    assert_eq!(whole.mean_raster, direct.mean_raster);
+    let pixels = f64::from(report.width * report.height);
+    let se = whole.noise_rmse / pixels.sqrt();
+    let gain = whole.mean_path[0] - direct.mean_path[0];
+    assert!(
+        gain > 10.0 * se,
+        "bounces {gain} against a standard error {se}"
+    );
+    assert!(
+        whole.relative_bias.unwrap() < -0.2,
+        "{:?}",
+        whole.relative_bias
+    );
 }
