@@ -259,9 +259,10 @@ struct RenderArgs {
     /// Keep only part of the light (the rest is traced and estimated as usual, with the same
     /// random numbers, so the parts of a render add up to it): order=N (light that
     /// scattered N times on its way to the camera: 1 is single scattering and direct
-    /// lighting), light=N (the scene's light N: its [[light]] tables from 0 in file order,
-    /// then the imported glTF lights), environment, emission; joined by commas, e.g.
-    /// order=1,light=0. Terms of one kind are alternatives.
+    /// lighting), light=N (the scene's light N: its [[light]] tables from 1 in file order,
+    /// then the imported glTF lights, as `verity validate` and `render -v` number them),
+    /// environment, emission; joined by commas, e.g. order=1,light=1. Terms of one kind are
+    /// alternatives.
     #[arg(long, value_name = "TERMS")]
     only: Option<String>,
 }
@@ -573,11 +574,11 @@ fn check_only(only: &verity::scene::desc::Only, scene: &Scene) -> Result<()> {
     let n = scene.lights.len();
     if let Some(&l) = only.lights.iter().find(|&&l| l >= n) {
         if n == 0 {
-            bail!("--only light={l}: the scene has no lights");
+            bail!("--only light={}: the scene has no lights", l + 1);
         }
         bail!(
-            "--only light={l}: the scene has {n} light(s), numbered 0 to {} (its [[light]] tables in file order, then the imported glTF lights)",
-            n - 1
+            "--only light={}: the scene has {n} light(s), numbered 1 to {n} (its [[light]] tables in file order, then the imported glTF lights)",
+            l + 1
         );
     }
     Ok(())

@@ -170,7 +170,8 @@ impl Plan {
                 });
         if !beyond.is_empty() {
             notes.push(format!(
-                "light(s) {beyond:?}: nothing within their range (no surface, no medium): skipped"
+                "light(s) {:?}: nothing within their range (no surface, no medium): skipped",
+                numbered(beyond.iter().copied())
             ));
         }
         let has_environment = scene.environment.max_element() > 0.0;
@@ -863,13 +864,20 @@ fn aimed_lights(
     });
     if !thin.is_empty() {
         notes.push(format!(
-            "light(s) {thin:?} in fog thinner than optical depth {MIXTURE_MIN_DEPTH} over their distance from the eye: not aimed at"
+            "light(s) {:?} in fog thinner than optical depth {MIXTURE_MIN_DEPTH} over their distance from the eye: not aimed at",
+            numbered(thin.iter().copied())
         ));
     }
     if thick.is_empty() {
         return None;
     }
     Some(thick)
+}
+
+/// Scene light indices as `render -v` prints them: numbered from 1, as `verity validate`'s
+/// rows and `render --only light=N` number the lights.
+fn numbered(indices: impl Iterator<Item = usize>) -> Vec<usize> {
+    indices.map(|i| i + 1).collect()
 }
 
 impl fmt::Display for Plan {
@@ -922,10 +930,7 @@ impl fmt::Display for Plan {
                     format!(
                         "; a collision's place: free flight's {:.2}, equiangular about lights {:?} {:.2} (one-sample balance heuristic)",
                         1.0 - m.collision_mix,
-                        self.collision_lights
-                            .iter()
-                            .map(|&k| self.lights[k])
-                            .collect::<Vec<_>>(),
+                        numbered(self.collision_lights.iter().map(|&k| self.lights[k])),
                         m.collision_mix
                     )
                 } else {
@@ -954,16 +959,17 @@ impl fmt::Display for Plan {
                 f,
                 "  directions: mixture, BSDF/phase {}, aimed at lights {:?}{}, at the surfaces lit by lights {:?}{}{} (one-sample balance heuristic)",
                 d.bsdf_fraction,
-                d.lights,
+                numbered(d.lights.iter().copied()),
                 d.lights
                     .iter()
                     .zip(&d.reach)
                     .filter(|(_, r)| r.is_finite())
                     .map(|(i, r)| format!(
-                        " (light {i}'s beam out to {r:.2} m, where the fog or the surfaces end it)"
+                        " (light {}'s beam out to {r:.2} m, where the fog or the surfaces end it)",
+                        i + 1
                     ))
                     .collect::<String>(),
-                d.footprints.iter().map(|f| f.light).collect::<Vec<_>>(),
+                numbered(d.footprints.iter().map(|f| f.light)),
                 if d.lights.len() > 1 && !d.footprints.is_empty() {
                     format!(
                         " (together as one more light: 1/{} of their and the aims' part)",
@@ -992,7 +998,7 @@ impl fmt::Display for Plan {
             writeln!(
                 f,
                 "  surfaces lit by lights {:?}: by connections (each scattering vertex connects to a point each of these lights lights first, beside the continuation; balance heuristic)",
-                d.connections.iter().map(|c| c.light).collect::<Vec<_>>()
+                numbered(d.connections.iter().map(|c| c.light))
             )?;
         }
         if let Some(spp) = self.guide_training {

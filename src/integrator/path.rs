@@ -1218,7 +1218,8 @@ impl<'a, 'r> Path<'a, 'r> {
             self.add_light(add, self.events + 1, LightSource::Light(li));
             self.note(|| {
                 format!(
-                    "light {li} ({}) in-scattered at t={t} (equiangular, weight {w}): + {add}",
+                    "light {} ({}) in-scattered at t={t} (equiangular, weight {w}): + {add}",
+                    li + 1,
                     light.kind_name()
                 )
             });
@@ -1402,7 +1403,8 @@ impl<'a, 'r> Path<'a, 'r> {
             self.add_light(contrib * tr as f32, self.events, LightSource::Light(li));
             self.note(|| {
                 format!(
-                    "light {li} ({}) at the collision (free flight, weight {w}): + {}",
+                    "light {} ({}) at the collision (free flight, weight {w}): + {}",
+                    li + 1,
                     light.kind_name(),
                     contrib * tr as f32
                 )
@@ -2302,9 +2304,16 @@ impl<'a, 'r> Path<'a, 'r> {
                     None => 1.0,
                 };
                 self.add_light(contrib * tr, self.events, LightSource::Light(li));
-                self.note(|| format!("light {li} ({}): + {}", light.kind_name(), contrib * tr));
+                self.note(|| {
+                    format!(
+                        "light {} ({}): + {}",
+                        li + 1,
+                        light.kind_name(),
+                        contrib * tr
+                    )
+                });
             } else {
-                self.note(|| format!("light {li} ({}): occluded", light.kind_name()));
+                self.note(|| format!("light {} ({}): occluded", li + 1, light.kind_name()));
             }
         }
     }

@@ -155,7 +155,7 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
         text
     };
     let mixture =
-        "a collision's place: free flight's 0.30, equiangular about lights [0, 1, 2] 0.70";
+        "a collision's place: free flight's 0.30, equiangular about lights [1, 2, 3] 0.70";
     assert!(verbose(scene, &[], "a").contains(mixture));
     assert!(verbose(scene, &["--collision-sampling", "mixture"], "b").contains(mixture));
     assert!(

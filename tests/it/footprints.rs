@@ -352,7 +352,7 @@ fn the_plan_aims_at_lit_surfaces_where_the_mixture_aims_at_their_lights() {
     // that the surfaces take one light's share; with one light it does not say so.
     let (_, text) = plan(&thick, "auto", "auto");
     assert!(
-        text.contains("at the surfaces lit by lights [0, 1] (together as one more light: 1/3 "),
+        text.contains("at the surfaces lit by lights [1, 2] (together as one more light: 1/3 "),
         "{text}"
     );
     let one = format!("{}[medium]\ndensity = 0.3\nalbedo = 0.8\n", room(SPOT));
@@ -388,7 +388,7 @@ fn the_lit_surfaces_are_reached_by_connections_where_the_mixture_aims_at_one_lig
     let (connect, text) = plan(&one, "auto");
     assert!(connect, "{text}");
     assert!(
-        text.contains("surfaces lit by lights [0]: by connections ("),
+        text.contains("surfaces lit by lights [1]: by connections ("),
         "{text}"
     );
     // The connections take no share of the continuation, so the lit ball keeps its cone.
@@ -426,7 +426,7 @@ fn a_lone_spot_connects_where_nothing_is_aimed_at_and_renders_the_image_without(
     assert_eq!(connections, vec![0], "{shown}");
     assert!(!mixture, "{shown}");
     assert!(
-        shown.contains("surfaces lit by lights [0]: by connections"),
+        shown.contains("surfaces lit by lights [1]: by connections"),
         "{shown}"
     );
     // Not without fog (surfaces-only scenes keep their time), not beside another light,

@@ -93,16 +93,16 @@ fn the_parts_of_a_render_by_order_and_by_source_add_up_to_it() {
     // path of max_depth 3 has a fourth.
     assert!(means[..4].iter().all(|&m| m > 0.0), "{means:?}");
     assert_eq!(means[4], 0.0, "{means:?}");
-    let sources: Vec<String> = ["light=0", "light=1", "light=2", "environment", "emission"]
+    let sources: Vec<String> = ["light=1", "light=2", "light=3", "environment", "emission"]
         .map(String::from)
         .to_vec();
     let means = parts_add_up("bench/three_lights_fog", &sources);
     assert!(means[..4].iter().all(|&m| m > 0.0), "{means:?}");
     assert_eq!(means[4], 0.0, "no emitting surface: {means:?}");
     // Terms of two kinds both hold: each light's orders add up to it.
-    let mut light1: Vec<String> = (0..=3).map(|o| format!("light=1,order={o}")).collect();
-    light1.extend(["light=0", "light=2", "environment"].map(String::from));
-    parts_add_up("bench/three_lights_fog", &light1);
+    let mut light2: Vec<String> = (0..=3).map(|o| format!("light=2,order={o}")).collect();
+    light2.extend(["light=1", "light=3", "environment"].map(String::from));
+    parts_add_up("bench/three_lights_fog", &light2);
 
     let means = parts_add_up("emitter_fog", &orders);
     assert!(means[1] > 0.0 && means[2] > 0.0, "{means:?}");
@@ -124,11 +124,6 @@ fn orders_0_and_1_are_what_max_depth_1_renders() {
         (
             "bench/three_lights_fog",
             example("bench/three_lights_fog"),
-            "light=0",
-        ),
-        (
-            "bench/three_lights_fog",
-            example("bench/three_lights_fog"),
             "light=1",
         ),
         (
@@ -139,10 +134,15 @@ fn orders_0_and_1_are_what_max_depth_1_renders() {
         (
             "bench/three_lights_fog",
             example("bench/three_lights_fog"),
+            "light=3",
+        ),
+        (
+            "bench/three_lights_fog",
+            example("bench/three_lights_fog"),
             "environment",
         ),
         ("noise_fog", example("noise_fog"), "environment"),
-        ("a sun in fog", desc(SUN_IN_FOG), "light=0"),
+        ("a sun in fog", desc(SUN_IN_FOG), "light=1"),
         ("a sun in fog", desc(SUN_IN_FOG), "environment"),
     ];
     for (name, scene, only) in cases {
@@ -175,7 +175,8 @@ fn an_only_the_scene_cannot_take_is_refused_and_writes_nothing() {
         ("ordr=1", "is not a term"),
         ("order=-1", "is not a whole number"),
         ("order=1,light=x", "is not a whole number"),
-        ("light=3", "the scene has 3 light(s), numbered 0 to 2"),
+        ("light=4", "the scene has 3 light(s), numbered 1 to 3"),
+        ("light=0", "lights are numbered from 1"),
     ];
     for (only, expect) in cases {
         let (code, text) = render_cli(dir.path(), only, &["--spp", "1", "-q", "-o", "out"]);
@@ -194,10 +195,10 @@ fn an_only_the_scene_cannot_take_is_refused_and_writes_nothing() {
         );
     }
     let shard = ["--spp", "4", "--samples", "0..2", "-o", "out"];
-    let (code, text) = render_cli(dir.path(), "order=1,light=2", &shard);
+    let (code, text) = render_cli(dir.path(), "order=1,light=3", &shard);
     assert_eq!(code, Some(0), "{text}");
     assert!(
-        text.contains("only the light --only order=1,light=2 keeps"),
+        text.contains("only the light --only order=1,light=3 keeps"),
         "{text}"
     );
     // Shards that kept different parts are not one render.
@@ -211,7 +212,7 @@ fn an_only_the_scene_cannot_take_is_refused_and_writes_nothing() {
         "shards of different parts were merged:\n{text}"
     );
     assert!(
-        text.contains("only order=1,light=2 vs order=2"),
+        text.contains("only order=1,light=3 vs order=2"),
         "the refusal does not name --only: {text}"
     );
 }

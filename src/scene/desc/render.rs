@@ -311,7 +311,7 @@ pub struct RenderDesc {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LightSource {
     /// A light, by its index in the scene's lights: the [[light]] tables from 0 in file
-    /// order, then the imported glTF lights.
+    /// order, then the imported glTF lights (`--only` and the messages number them from 1).
     Light(usize),
     /// The environment's radiance.
     Environment,
@@ -330,19 +330,20 @@ pub enum LightSource {
 pub struct Only {
     /// The orders kept; empty: every order.
     pub orders: Vec<u32>,
-    /// The lights kept, by index; with `environment` and `emission` empty and false: every
-    /// source.
+    /// The lights kept, by their index in the scene's list (from 0; `--only` numbers them
+    /// from 1, as `verity validate`'s rows and `render -v` do); with `environment` and
+    /// `emission` empty and false: every source.
     pub lights: Vec<usize>,
     pub environment: bool,
     pub emission: bool,
 }
 
 /// What `--only` takes, for messages.
-pub const ONLY_TERMS: &str = "order=N (scattering events between the source and the camera), light=N (the scene's light N: its [[light]] tables from 0 in file order, then the imported glTF lights), environment or emission, joined by commas";
+pub const ONLY_TERMS: &str = "order=N (scattering events between the source and the camera), light=N (the scene's light N: its [[light]] tables from 1 in file order, then the imported glTF lights, as `verity validate` and `render -v` number them), environment or emission, joined by commas";
 
 impl Only {
-    /// `order=1,light=0`, ...: terms of one kind are alternatives, of two kinds both must
-    /// hold.
+    /// `order=1,light=1`, ...: terms of one kind are alternatives, of two kinds both must
+    /// hold. Lights are numbered from 1.
     pub fn parse(text: &str) -> Result<Only, String> {
         let mut only = Only::default();
         for term in text.split(',').map(str::trim) {
@@ -353,7 +354,14 @@ impl Only {
             };
             match term.split_once('=').map(|(k, v)| (k.trim(), v.trim())) {
                 Some(("order", v)) => only.orders.push(number(v)?),
-                Some(("light", v)) => only.lights.push(number(v)? as usize),
+                Some(("light", v)) => match number(v)? {
+                    0 => {
+                        return Err(format!(
+                            "--only `{term}`: lights are numbered from 1 (the first [[light]] table is light=1, as in `verity validate`'s rows)"
+                        ));
+                    }
+                    n => only.lights.push(n as usize - 1),
+                },
                 None if term == "environment" => only.environment = true,
                 None if term == "emission" => only.emission = true,
                 _ => return Err(format!("--only `{term}` is not a term: {ONLY_TERMS}")),
@@ -383,7 +391,7 @@ impl Only {
     /// settings' fingerprint and the messages.
     pub fn word(&self) -> String {
         let mut terms: Vec<String> = self.orders.iter().map(|o| format!("order={o}")).collect();
-        terms.extend(self.lights.iter().map(|l| format!("light={l}")));
+        terms.extend(self.lights.iter().map(|l| format!("light={}", l + 1)));
         if self.environment {
             terms.push("environment".into());
         }
@@ -583,11 +591,12 @@ mod tests {
 
     #[test]
     fn only_keeps_either_term_of_a_kind_and_both_kinds() {
-        let o = Only::parse(" order=2, light=1,order=0,light=1").unwrap();
-        assert_eq!(o.word(), "order=0,order=2,light=1");
+        // Lights are numbered from 1: light=2 is the scene's second, index 1.
+        let o = Only::parse(" order=2, light=2,order=0,light=2").unwrap();
+        assert_eq!(o.word(), "order=0,order=2,light=2");
         assert!(o.keeps(0, LightSource::Light(1)) && o.keeps(2, LightSource::Light(1)));
         assert!(!o.keeps(1, LightSource::Light(1)), "order 1 is not kept");
-        assert!(!o.keeps(2, LightSource::Light(0)), "light 0 is not kept");
+        assert!(!o.keeps(2, LightSource::Light(0)), "light 1 is not kept");
         assert!(!o.keeps(2, LightSource::Environment) && !o.keeps(2, LightSource::Emission));
         let sources = Only::parse("environment,emission").unwrap();
         assert!(
@@ -606,7 +615,8 @@ mod tests {
             "order=1.5",
             "light=-2",
             "lights=1",
-            "order=1,,light=0",
+            "order=1,,light=1",
+            "light=0",
         ] {
             assert!(Only::parse(bad).is_err(), "{bad:?} was accepted");
         }
