@@ -327,23 +327,61 @@ pub fn render_with(
     ctl: &RenderControl,
     interrupted: &AtomicBool,
 ) -> RenderResult {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads.unwrap_or(0))
-        .build()
-        .expect("a thread pool");
-    pool.install(|| render_in_pool(scene, opts, ctl, interrupted))
+    render_in_pool(scene, None, opts, ctl, interrupted).0
+}
+
+/// [`render`], and beside it the film of `pair`'s samples minus `scene`'s, sample by sample:
+/// `pair` is the same scene for another integrator (same size, seed and sampler), taking
+/// the same pixel samples, so its sample `s` of a pixel is what its own render takes there
+/// and the difference film's mean is that of the two renders' difference. Its variance is
+/// the difference's own: the noise the two share (the pixel jitter's, at edges) cancels in
+/// it, which the sum of the two films' variances cannot show (`verity validate`'s noise).
+pub fn render_paired(
+    scene: &Scene,
+    pair: &Scene,
+    opts: &RenderOptions,
+    interrupted: &AtomicBool,
+) -> (RenderResult, Film) {
+    let (result, diff) = render_in_pool(
+        scene,
+        Some(pair),
+        opts,
+        &RenderControl::default(),
+        interrupted,
+    );
+    (result, diff.expect("a paired render keeps the difference"))
 }
 
 fn render_in_pool(
     scene: &Scene,
+    pair: Option<&Scene>,
     opts: &RenderOptions,
     ctl: &RenderControl,
     interrupted: &AtomicBool,
-) -> RenderResult {
+) -> (RenderResult, Option<Film>) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()
+        .expect("a thread pool");
+    pool.install(|| render_passes(scene, pair, opts, ctl, interrupted))
+}
+
+fn render_passes(
+    scene: &Scene,
+    pair: Option<&Scene>,
+    opts: &RenderOptions,
+    ctl: &RenderControl,
+    interrupted: &AtomicBool,
+) -> (RenderResult, Option<Film>) {
     let start = Instant::now();
     let (w, h) = (scene.render.width as usize, scene.render.height as usize);
     let settings = Settings::prepare(scene);
     let mut film = Film::new(w, h);
+    let pair = pair.map(|p| (p, Settings::prepare(p)));
+    // The difference film's rows; without a pair, one placeholder per row (the rows are
+    // zipped with the film's).
+    let mut diff = vec![PixelStats::default(); if pair.is_some() { w * h } else { h }];
+    let diff_row = if pair.is_some() { w } else { 1 };
     let total = opts.samples.end.saturating_sub(opts.samples.start);
 
     let bar = if opts.progress {
@@ -373,12 +411,13 @@ fn render_in_pool(
         film.pixels
             .par_chunks_mut(w)
             .zip(active.par_chunks(w))
+            .zip(diff.par_chunks_mut(diff_row))
             .enumerate()
             // A row per task: rayon's adaptive split otherwise left pieces of many rows,
             // and a pass ended with one thread on the last of them (2 threads against 1 on
             // the showcase at 16 spp: 1.79x, 1.88x with this; docs/PERFORMANCE.md).
             .with_max_len(1)
-            .for_each(|(y, (row, row_active))| {
+            .for_each(|(y, ((row, row_active), diff_row))| {
                 let mut c = Counters::default();
                 for (x, px) in row.iter_mut().enumerate() {
                     if !row_active[x] {
@@ -388,6 +427,13 @@ fn render_in_pool(
                         let l = sample_pixel(scene, &settings, x, y, s, &mut c);
                         if l.iter().all(|v| v.is_finite()) {
                             px.add(l);
+                            if let Some((p, ps)) = &pair {
+                                // The pair's rays are not this render's: not counted.
+                                let r = sample_pixel(p, ps, x, y, s, &mut Counters::default());
+                                if r.iter().all(|v| v.is_finite()) {
+                                    diff_row[x].add(std::array::from_fn(|k| r[k] - l[k]));
+                                }
+                            }
                         } else {
                             // Never accumulated, never blacked out: counted and reported.
                             nonfinite_count.fetch_add(1, Ordering::Relaxed);
@@ -446,7 +492,12 @@ fn render_in_pool(
     } else {
         Aovs::default()
     };
-    RenderResult {
+    let diff = pair.map(|_| Film {
+        width: w,
+        height: h,
+        pixels: diff,
+    });
+    let result = RenderResult {
         film,
         aovs,
         stats: RenderStats {
@@ -462,7 +513,8 @@ fn render_in_pool(
                 v
             },
         },
-    }
+    };
+    (result, diff)
 }
 
 /// The settings two shards must share to be merged: everything that changes what a sample

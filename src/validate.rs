@@ -29,9 +29,14 @@
 //! | `path.exr`, `raster.exr` | the whole scene by each integrator (linear, with variance and AOVs) |
 //! | `index.html` (+ `path.png`, `raster.png`, `error.png`, `flip.png`) | the HTML report ([`crate::report`]): images, slider, tables, pixel inspector, HDR-FLIP |
 //!
-//! The "noise" column is the RMSE that the two images' Monte Carlo noise alone would give,
-//! sqrt(mean of the variances of both pixel means): an error near it is not measured yet
-//! (take more samples), one well above it is the model's.
+//! The "noise" column is the RMSE that the Monte Carlo noise of the difference alone would
+//! give, sqrt(mean of the variances of the pixel means of raster - path): an error near it
+//! is not measured yet (take more samples), one well above it is the model's. The ground
+//! truth is rendered paired with the raster model ([`render_paired`]): both take the same
+//! pixel samples, so the noise they share, the pixel jitter's at edges, cancels in the
+//! difference. The sum of the two images' variances counted it twice: where the truth has
+//! little noise of its own (a light's direct light on surfaces) it overstated the floor
+//! five to ten times (the showcase's spot alone: 0.0102 against an error of 0.0023).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -40,12 +45,13 @@ use std::sync::atomic::AtomicBool;
 use glam::DVec3;
 use serde::Serialize;
 
+use crate::film::Film;
 use crate::image::heatmap::write_heatmap;
 use crate::image::metrics::{self, Metrics};
 use crate::image::png::{Encoding, encode_clamped, read_png_image, write_png_rgb8};
 use crate::image::{ImageError, exr};
 use crate::output;
-use crate::render::{RenderOptions, RenderResult, render};
+use crate::render::{RenderOptions, RenderResult, render, render_paired};
 use crate::scene::desc::{IntegratorKind, LightDesc, RasterLineLight};
 use crate::scene::{Scene, SceneDesc, SceneError};
 
@@ -88,7 +94,9 @@ pub struct Row {
     /// (mean raster - mean path) / mean path, channels averaged first; 0 when both are 0,
     /// None (null) when only the ground truth is black.
     pub relative_bias: Option<f64>,
-    /// The RMSE the two images' noise alone would give.
+    /// The RMSE the noise of the difference alone would give: sqrt of the mean over
+    /// pixels and channels of the variance of the pixel mean of (raster - path), sample by
+    /// sample (the two take the same pixel samples, so the noise they share cancels).
     pub noise_rmse: f64,
 }
 
@@ -386,7 +394,12 @@ pub fn validate(
         if opts.progress {
             eprintln!("row {}/{}: {} ({})", i + 1, variants.len(), v.name, v.what);
         }
-        let path = render(path_scene, &render_opts(path_scene), interrupted);
+        let (path, diff) = render_paired(
+            path_scene,
+            raster_scene,
+            &render_opts(path_scene),
+            interrupted,
+        );
         let raster = render(raster_scene, &render_opts(raster_scene), interrupted);
         if i == 0 {
             for (scene, result, name) in [
@@ -398,7 +411,7 @@ pub fn validate(
             }
         }
         let png = format!("{}.png", v.slug);
-        rows.push(measure(v, &path, &raster, &png)?);
+        rows.push(measure(v, &path, &raster, &diff, &png)?);
         side_by_side(
             &opts.out_dir,
             &png,
@@ -433,6 +446,7 @@ fn measure(
     v: &Variant,
     path: &RenderResult,
     raster: &RenderResult,
+    diff: &Film,
     png: &str,
 ) -> Result<Row, ValidateError> {
     let (w, h) = (path.film.width, path.film.height);
@@ -455,10 +469,12 @@ fn measure(
         (p, _) if p.abs() <= 4.0 * path_sigma => None,
         (p, r) => Some(r / p - 1.0),
     };
-    // The noise floor: the mean of the two pixel means' variances over pixels and channels.
-    let var: f64 = [&path.film, &raster.film]
+    // The noise floor: the variance of the difference's pixel means (both integrators took
+    // the same pixel samples, so the jitter's noise they share cancels), averaged over
+    // pixels and channels.
+    let var: f64 = diff
+        .variance()
         .iter()
-        .flat_map(|f| f.variance())
         .map(|v| v.iter().map(|&c| f64::from(c)).sum::<f64>())
         .sum::<f64>()
         / (3 * w * h) as f64;
@@ -577,7 +593,8 @@ pub fn markdown(report: &Report, dir: &Path) -> String {
         s,
         "{}x{}, {} spp, seed {}. Each row renders a variant of the scene with both integrators and \
          measures the raster model against the path-traced ground truth (linear values; mean and \
-         bias average the channels; noise is the RMSE the images' noise alone would give).\n",
+         bias average the channels; noise is the RMSE the noise of the difference alone would \
+         give, the two having taken the same pixel samples).\n",
         report.width, report.height, report.spp, report.seed
     );
     s += &markdown_table(report);

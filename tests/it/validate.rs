@@ -179,7 +179,16 @@ fn an_exact_scene_validates_to_rounding_error() {
             r.name,
             r.metrics.max_abs_error
         );
+        // Nor is there noise in the difference: both took the same pixel samples.
+        assert!(r.noise_rmse < 1e-6, "{}: noise {}", r.name, r.noise_rmse);
     }
+    // Each image has the jitter's noise on its own (the plane's edge against the black),
+    // which the sum of their variances counted as the difference's.
+    let path = read_exr(tmp.path().join("path.exr")).unwrap();
+    let var = path.variance.unwrap();
+    let per_pixel = var.iter().map(|v| f64::from(v[0] + v[1] + v[2]) / 3.0);
+    let summed = (2.0 * per_pixel.sum::<f64>() / var.len() as f64).sqrt();
+    assert!(summed > 1e-3, "the images' own noise {summed}");
 }
 
 #[test]
@@ -352,5 +361,53 @@ intensity = 3.0
         whole.relative_bias.unwrap() < -0.2,
         "{:?}",
         whole.relative_bias
+    );
+}
+
+#[test]
+fn a_paired_render_holds_the_difference_of_the_two_renders_sample_by_sample() {
+    // Three lights in fog, path paired with raster: the difference film's mean is the
+    // raster render's minus the path render's (each sample of the pair is the one the
+    // raster render takes), the path film is the unpaired render's bit for bit, and where
+    // the path's own noise dominates (the fog) the difference's variance is about the
+    // path's, the raster model adding only its jitter's.
+    let mut d = crate::common::example("bench/three_lights_fog", "auto", (24, 16), 16, 5);
+    let path = verity::Scene::build(&d).unwrap();
+    d.render.integrator = verity::scene::desc::IntegratorKind::Raster;
+    let raster = verity::Scene::build(&d).unwrap();
+    let opts = verity::render::RenderOptions {
+        threads: Some(2),
+        samples: 0..16,
+        progress: false,
+        time_limit: None,
+    };
+    let stop = AtomicBool::new(false);
+    let (paired, diff) = verity::render::render_paired(&path, &raster, &opts, &stop);
+    let alone = verity::render::render(&path, &opts, &stop);
+    let r = verity::render::render(&raster, &opts, &stop);
+    assert_eq!(paired.film.color(), alone.film.color());
+    let (mut var_diff, mut var_path) = (0.0, 0.0);
+    for ((dp, pp), rp) in diff
+        .pixels
+        .iter()
+        .zip(&paired.film.pixels)
+        .zip(&r.film.pixels)
+    {
+        assert_eq!(dp.n, 16);
+        for c in 0..3 {
+            let want = rp.mean[c] - pp.mean[c];
+            assert!(
+                (dp.mean[c] - want).abs() <= 1e-9 * (rp.mean[c].abs() + pp.mean[c].abs()),
+                "{} against {want}",
+                dp.mean[c]
+            );
+        }
+        var_diff += dp.var_of_mean().iter().sum::<f64>();
+        var_path += pp.var_of_mean().iter().sum::<f64>();
+    }
+    let ratio = var_diff / var_path;
+    assert!(
+        (0.8..1.25).contains(&ratio),
+        "difference / path variance {ratio}"
     );
 }
