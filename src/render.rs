@@ -331,17 +331,26 @@ pub fn render_with(
 }
 
 /// [`render`], and beside it the film of `pair`'s samples minus `scene`'s, sample by sample:
-/// `pair` is the same scene for another integrator (same size, seed and sampler), taking
-/// the same pixel samples, so its sample `s` of a pixel is what its own render takes there
-/// and the difference film's mean is that of the two renders' difference. Its variance is
-/// the difference's own: the noise the two share (the pixel jitter's, at edges) cancels in
-/// it, which the sum of the two films' variances cannot show (`verity validate`'s noise).
+/// `pair` is the same scene for another integrator (same size, seed, spp and sampler), and
+/// its sample `s` of a pixel is the one its own render takes there. The difference film's
+/// variance is the difference's own: where the two take the same pixel jitter, its noise
+/// (at edges) cancels, which the sum of the two films' variances cannot show (`verity
+/// validate`'s noise). They take the same jitter except where the path's plan mixes it
+/// about the image of a light in fog (`jitter`: within half a pixel of it), whose samples
+/// then differ and nothing cancels. A pair with a non-finite sample on either side is left
+/// out of the difference (the renders' own films leave out only their own).
 pub fn render_paired(
     scene: &Scene,
     pair: &Scene,
     opts: &RenderOptions,
     interrupted: &AtomicBool,
 ) -> (RenderResult, Film) {
+    let (r, p) = (&scene.render, &pair.render);
+    assert!(
+        (r.width, r.height, r.spp, r.seed, r.sampler())
+            == (p.width, p.height, p.spp, p.seed, p.sampler()),
+        "a paired render needs the same image size, spp, seed and sampler"
+    );
     let (result, diff) = render_in_pool(
         scene,
         Some(pair),
@@ -566,5 +575,9 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         }
     ) + &raster
         // Only where set, so that whole renders keep the fingerprint they had.
-        + &r.only.as_ref().map_or(String::new(), |o| format!(" only={}", o.word()))
+        // lights_from: the sixteenth session's shards numbered the lights from 0, so the
+        // same word kept another light; the marker keeps merge from joining the two.
+        + &r.only.as_ref().map_or(String::new(), |o| {
+            format!(" only={} lights_from=1", o.word())
+        })
 }

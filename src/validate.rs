@@ -20,7 +20,9 @@
 //! emitting surfaces dark. Those that isolate a light's or the environment's model render
 //! its direct light alone (`max_depth = 1`): at the scene's depth the light it brings
 //! after more bounces, which the model has no term for, was counted as that model's error
-//! (the showcase's spot alone read -27% where its falloff is off by +0.3%).
+//! (the showcase's spot alone read -27% where its falloff is off by +0.3%). "fog only"
+//! keeps the scene's depth: the model's fog colour stands in for all the light the fog
+//! scatters, multiple scattering included.
 //!
 //! | file | what |
 //! |---|---|
@@ -33,8 +35,9 @@
 //! give, sqrt(mean of the variances of the pixel means of raster - path): an error near it
 //! is not measured yet (take more samples), one well above it is the model's. The ground
 //! truth is rendered paired with the raster model ([`render_paired`]): both take the same
-//! pixel samples, so the noise they share, the pixel jitter's at edges, cancels in the
-//! difference. The sum of the two images' variances counted it twice: where the truth has
+//! pixel samples (but within half a pixel of the image of a light in fog, where the path's
+//! jitter is mixed about it), so the noise they share, the pixel jitter's at edges, cancels
+//! in the difference. The sum of the two images' variances counted it twice: where the truth has
 //! little noise of its own (a light's direct light on surfaces) it overstated the floor
 //! five to ten times (the showcase's spot alone: 0.0102 against an error of 0.0023).
 

@@ -1836,7 +1836,13 @@ impl<'a, 'r> Path<'a, 'r> {
             };
             let add = contrib * (rr * (t_xy * t_yl * mis) as f32);
             self.add_light(add, self.events + 1, LightSource::Light(fp.light));
-            self.note(|| format!("connection to {} lit by light {}: + {add}", y.p, fp.light));
+            self.note(|| {
+                format!(
+                    "connection to {} lit by light {}: + {add}",
+                    y.p,
+                    fp.light + 1
+                )
+            });
         }
     }
 

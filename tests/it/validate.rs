@@ -222,6 +222,14 @@ fn fog_rows_follow_the_medium() {
         .unwrap();
     assert!(leg.desc.raster.light_attenuation);
     assert!(notes.iter().all(|n| !n.contains("no [medium]")));
+    // Emitting surfaces alone: their direct light too.
+    let glowing = with_medium.replace("albedo = 0.6\n", "albedo = 0.6\nemission = 0.5\n");
+    let (rows, _) = variants(&desc(&glowing));
+    let row = rows
+        .iter()
+        .find(|r| r.name == "emitting surfaces alone")
+        .unwrap();
+    assert_eq!(row.desc.render.max_depth, 1);
 
     // The fog rows render end to end and are reported.
     let tmp = tempfile::tempdir().unwrap();

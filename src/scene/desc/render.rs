@@ -347,14 +347,14 @@ impl Only {
     pub fn parse(text: &str) -> Result<Only, String> {
         let mut only = Only::default();
         for term in text.split(',').map(str::trim) {
-            let number = |v: &str| {
+            let number = |v: &str, least: u32| {
                 v.parse::<u32>().map_err(|_| {
-                    format!("--only `{term}`: `{v}` is not a whole number of 0 or more")
+                    format!("--only `{term}`: `{v}` is not a whole number of {least} or more")
                 })
             };
             match term.split_once('=').map(|(k, v)| (k.trim(), v.trim())) {
-                Some(("order", v)) => only.orders.push(number(v)?),
-                Some(("light", v)) => match number(v)? {
+                Some(("order", v)) => only.orders.push(number(v, 0)?),
+                Some(("light", v)) => match number(v, 1)? {
                     0 => {
                         return Err(format!(
                             "--only `{term}`: lights are numbered from 1 (the first [[light]] table is light=1, as in `verity validate`'s rows)"
