@@ -14,7 +14,7 @@
 //! | fog only | no lights, the medium (if it has one and the environment is not black) | the fog colour blend |
 //! | light leg through fog | `light_attenuation` flipped (if it has a medium) | ignoring, or including, fog between light and surface |
 //! | emitting surfaces alone | no lights, no environment, no medium; `max_depth = 1` (if a material has `emission`) | the raster model shows emission and lights nothing with it |
-//! | shadows on / off | `[raster] shadows` flipped (glTF materials and lights) | against the whole model: the cost of missing shadows |
+//! | shadows on / off | `[raster] shadows` flipped (if the scene has lights) | against the whole model: the cost of missing shadows |
 //!
 //! Rows that isolate a light source (light k alone, environment alone, fog only) leave the
 //! emitting surfaces dark. Those that isolate a light's or the environment's model render
@@ -321,23 +321,23 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
             }
         }
     }
-    // Physically based scenes: what a PBR fragment shader leaves out besides the ambient
-    // term (the environment row): shadows, and the light between surfaces.
+    // Shadows, which a rasterizer leaves out or takes from shadow maps: the model with its
+    // `shadows` flipped (a perfect shadow map: one shadow ray per light).
+    if !desc.lights.is_empty() {
+        let mut d = desc.clone();
+        d.raster.shadows = !desc.raster.shadows;
+        push(
+            format!("shadows {}", if d.raster.shadows { "on" } else { "off" }),
+            format!(
+                "[raster] shadows = {}: against the whole model, the cost of {} shadows",
+                d.raster.shadows,
+                if d.raster.shadows { "no" } else { "the" }
+            ),
+            "shadows".into(),
+            d,
+        );
+    }
     if desc.materials.iter().any(|m| m.gltf.is_some()) {
-        if !desc.lights.is_empty() {
-            let mut d = desc.clone();
-            d.raster.shadows = !desc.raster.shadows;
-            push(
-                format!("shadows {}", if d.raster.shadows { "on" } else { "off" }),
-                format!(
-                    "[raster] shadows = {}: against the whole model, the cost of {} shadows",
-                    d.raster.shadows,
-                    if d.raster.shadows { "no" } else { "the" }
-                ),
-                "shadows".into(),
-                d,
-            );
-        }
         notes.push(
             "the glTF BRDF is single-scattering in both integrators (the specification's): \
              the energy its microfacets lose (a white metal of roughness 1 reflects 1 - ln 2 \

@@ -61,7 +61,7 @@ fn validate_writes_every_file_and_its_numbers_are_compares() {
     let report = validate(&desc(SCENE), &opts(&dir), &AtomicBool::new(false)).unwrap();
 
     // The rows: whole, its direct light (max_depth is 2), the point light, the line light
-    // both ways, the environment.
+    // both ways, the environment, the model with shadows.
     let names: Vec<&str> = report.rows.iter().map(|r| r.name.as_str()).collect();
     assert_eq!(
         names,
@@ -71,7 +71,8 @@ fn validate_writes_every_file_and_its_numbers_are_compares() {
             "light 1 (point) alone",
             "line light 2, closest point",
             "line light 2, analytic",
-            "environment alone"
+            "environment alone",
+            "shadows on"
         ]
     );
     assert!(report.notes.iter().any(|n| n.contains("no [medium]")));
@@ -170,7 +171,8 @@ fn an_exact_scene_validates_to_rounding_error() {
         format!("{text}[[light]]\nkind = \"point\"\nposition = [0.5, 1.5, 0.3]\nintensity = 4.0\n");
     let tmp = tempfile::tempdir().unwrap();
     let report = validate(&desc(&text), &opts(tmp.path()), &AtomicBool::new(false)).unwrap();
-    assert_eq!(report.rows.len(), 2);
+    // The whole model, the light alone and the model with shadows (nothing casts one).
+    assert_eq!(report.rows.len(), 3);
     for r in &report.rows {
         assert!(r.metrics.pixels > 0);
         assert!(
@@ -203,6 +205,7 @@ fn fog_rows_follow_the_medium() {
         || r.name == "whole model"
         || r.name == "direct light only"
         || r.name == "light leg through fog"
+        || r.name == "shadows on"
         || r.desc.medium.is_none()));
     // The direct light keeps the fog (its single scattering) and is the only row besides
     // the lights' that leaves max_depth.
@@ -342,7 +345,12 @@ intensity = 3.0
     let names: Vec<&str> = report.rows.iter().map(|r| r.name.as_str()).collect();
     assert_eq!(
         names,
-        ["whole model", "direct light only", "light 1 (point) alone"]
+        [
+            "whole model",
+            "direct light only",
+            "light 1 (point) alone",
+            "shadows on"
+        ]
     );
     let row = |name: &str| report.rows.iter().find(|r| r.name == name).unwrap();
     for name in ["direct light only", "light 1 (point) alone"] {
@@ -417,5 +425,37 @@ fn a_paired_render_holds_the_difference_of_the_two_renders_sample_by_sample() {
     assert!(
         (0.8..1.25).contains(&ratio),
         "difference / path variance {ratio}"
+    );
+}
+
+#[test]
+fn the_shadows_row_is_the_model_with_its_shadow_rays() {
+    // A Lambert ball on a plane under a point light, direct light only: the model's one
+    // mistake is the ball's missing shadow. With `shadows` it is exact sample by sample
+    // (a perfect shadow map is the path's own shadow ray), and the whole model is brighter
+    // than the truth by many standard errors of its image mean.
+    let text = SCENE
+        .replace("max_depth = 2", "max_depth = 1")
+        .replace("spp = 4", "spp = 32")
+        .replace("[environment]\nradiance = 0.1\n", "");
+    let text = &text[..text.find("[[light]]").unwrap()];
+    let text =
+        format!("{text}[[light]]\nkind = \"point\"\nposition = [0.2, 2.0, 0.1]\nintensity = 4.0\n");
+    let tmp = tempfile::tempdir().unwrap();
+    let report = validate(&desc(&text), &opts(tmp.path()), &AtomicBool::new(false)).unwrap();
+    let row = |name: &str| report.rows.iter().find(|r| r.name == name).unwrap();
+    let shadows = row("shadows on");
+    assert!(
+        shadows.metrics.max_abs_error < 1e-5 && shadows.mean_path[0] > 1e-2,
+        "max error {}",
+        shadows.metrics.max_abs_error
+    );
+    let whole = row("whole model");
+    let pixels = f64::from(report.width * report.height);
+    let excess = whole.mean_raster[0] - whole.mean_path[0];
+    assert!(
+        excess > 10.0 * whole.noise_rmse / pixels.sqrt(),
+        "the missing shadow adds {excess}, noise {}",
+        whole.noise_rmse
     );
 }
