@@ -327,12 +327,13 @@ pub fn render_with(
     ctl: &RenderControl,
     interrupted: &AtomicBool,
 ) -> RenderResult {
-    render_in_pool(scene, None, opts, ctl, interrupted).0
+    render_in_pool(scene, &[], opts, ctl, interrupted).0
 }
 
-/// [`render`], and beside it the film of `pair`'s samples minus `scene`'s, sample by sample:
-/// `pair` is the same scene for another integrator (same size, seed, spp and sampler), and
-/// its sample `s` of a pixel is the one its own render takes there. The difference film's
+/// [`render`], and beside it, for each of `pairs`, the film of its samples minus `scene`'s,
+/// sample by sample: a pair is the same scene for another integrator or other settings of
+/// it (same size, seed, spp and sampler), and its sample `s` of a pixel is the one its own
+/// render takes there. The difference film's
 /// variance is the difference's own: where the two take the same pixel jitter, its noise
 /// (at edges) cancels, which the sum of the two films' variances cannot show (`verity
 /// validate`'s noise). They take the same jitter except where the path's plan mixes it
@@ -341,56 +342,51 @@ pub fn render_with(
 /// out of the difference (the renders' own films leave out only their own).
 pub fn render_paired(
     scene: &Scene,
-    pair: &Scene,
+    pairs: &[&Scene],
     opts: &RenderOptions,
     interrupted: &AtomicBool,
-) -> (RenderResult, Film) {
-    let (r, p) = (&scene.render, &pair.render);
-    assert!(
-        (r.width, r.height, r.spp, r.seed, r.sampler())
-            == (p.width, p.height, p.spp, p.seed, p.sampler()),
-        "a paired render needs the same image size, spp, seed and sampler"
-    );
-    let (result, diff) = render_in_pool(
-        scene,
-        Some(pair),
-        opts,
-        &RenderControl::default(),
-        interrupted,
-    );
-    (result, diff.expect("a paired render keeps the difference"))
+) -> (RenderResult, Vec<Film>) {
+    let r = &scene.render;
+    for p in pairs.iter().map(|p| &p.render) {
+        assert!(
+            (r.width, r.height, r.spp, r.seed, r.sampler())
+                == (p.width, p.height, p.spp, p.seed, p.sampler()),
+            "a paired render needs the same image size, spp, seed and sampler"
+        );
+    }
+    render_in_pool(scene, pairs, opts, &RenderControl::default(), interrupted)
 }
 
 fn render_in_pool(
     scene: &Scene,
-    pair: Option<&Scene>,
+    pairs: &[&Scene],
     opts: &RenderOptions,
     ctl: &RenderControl,
     interrupted: &AtomicBool,
-) -> (RenderResult, Option<Film>) {
+) -> (RenderResult, Vec<Film>) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.unwrap_or(0))
         .build()
         .expect("a thread pool");
-    pool.install(|| render_passes(scene, pair, opts, ctl, interrupted))
+    pool.install(|| render_passes(scene, pairs, opts, ctl, interrupted))
 }
 
 fn render_passes(
     scene: &Scene,
-    pair: Option<&Scene>,
+    pairs: &[&Scene],
     opts: &RenderOptions,
     ctl: &RenderControl,
     interrupted: &AtomicBool,
-) -> (RenderResult, Option<Film>) {
+) -> (RenderResult, Vec<Film>) {
     let start = Instant::now();
     let (w, h) = (scene.render.width as usize, scene.render.height as usize);
     let settings = Settings::prepare(scene);
     let mut film = Film::new(w, h);
-    let pair = pair.map(|p| (p, Settings::prepare(p)));
-    // The difference film's rows; without a pair, one placeholder per row (the rows are
-    // zipped with the film's).
-    let mut diff = vec![PixelStats::default(); if pair.is_some() { w * h } else { h }];
-    let diff_row = if pair.is_some() { w } else { 1 };
+    let pairs: Vec<(&Scene, Settings)> = pairs.iter().map(|&p| (p, Settings::prepare(p))).collect();
+    // The difference films, row by row: row y holds each pair's row in turn; without a
+    // pair, one placeholder per row (the rows are zipped with the film's).
+    let diff_row = (pairs.len() * w).max(1);
+    let mut diff = vec![PixelStats::default(); diff_row * h];
     let total = opts.samples.end.saturating_sub(opts.samples.start);
 
     let bar = if opts.progress {
@@ -436,11 +432,11 @@ fn render_passes(
                         let l = sample_pixel(scene, &settings, x, y, s, &mut c);
                         if l.iter().all(|v| v.is_finite()) {
                             px.add(l);
-                            if let Some((p, ps)) = &pair {
-                                // The pair's rays are not this render's: not counted.
+                            for (j, (p, ps)) in pairs.iter().enumerate() {
+                                // The pairs' rays are not this render's: not counted.
                                 let r = sample_pixel(p, ps, x, y, s, &mut Counters::default());
                                 if r.iter().all(|v| v.is_finite()) {
-                                    diff_row[x].add(std::array::from_fn(|k| r[k] - l[k]));
+                                    diff_row[j * w + x].add(std::array::from_fn(|k| r[k] - l[k]));
                                 }
                             }
                         } else {
@@ -501,11 +497,18 @@ fn render_passes(
     } else {
         Aovs::default()
     };
-    let diff = pair.map(|_| Film {
-        width: w,
-        height: h,
-        pixels: diff,
-    });
+    // Each pair's film: its part of every row.
+    let diffs = (0..pairs.len())
+        .map(|j| Film {
+            width: w,
+            height: h,
+            pixels: diff
+                .chunks(diff_row)
+                .flat_map(|row| &row[j * w..(j + 1) * w])
+                .cloned()
+                .collect(),
+        })
+        .collect();
     let result = RenderResult {
         film,
         aovs,
@@ -523,7 +526,7 @@ fn render_passes(
             },
         },
     };
-    (result, diff)
+    (result, diffs)
 }
 
 /// The settings two shards must share to be merged: everything that changes what a sample

@@ -80,6 +80,9 @@ pub struct Variant {
     pub slug: String,
     /// The scene (its integrator is set per render).
     pub desc: SceneDesc,
+    /// It changes only `[raster]` keys of the whole scene, so its ground truth is the
+    /// whole model's (rendered once, paired with each such row's raster model).
+    pub raster_only: bool,
 }
 
 /// One measured row of the report.
@@ -151,13 +154,14 @@ fn kind_name(l: &LightDesc) -> &'static str {
 pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
     let mut rows = Vec::new();
     let mut notes = Vec::new();
-    let mut push = |name: String, what: String, slug: String, d: SceneDesc| {
+    let mut push = |name: String, what: String, slug: String, d: SceneDesc, raster_only: bool| {
         let slug = format!("{:02}-{slug}", rows.len() + 1);
         rows.push(Variant {
             name,
             what,
             slug,
             desc: d,
+            raster_only,
         });
     };
     push(
@@ -165,6 +169,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
         "the scene as given".into(),
         "whole".into(),
         desc.clone(),
+        false,
     );
     // The light that scattered once, which is what a raster model's terms stand for; the
     // rows that isolate one source below are made of it too, so that light that scattered
@@ -187,6 +192,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
             ),
             "direct".into(),
             d,
+            false,
         );
     }
 
@@ -233,6 +239,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
                     ),
                     format!("light-{n}-line-{slug}"),
                     d,
+                    false,
                 );
             }
         } else {
@@ -241,6 +248,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
                 format!("only light {n}; no environment, no medium{depth_note}"),
                 format!("light-{n}-{}", kind.replace(' ', "-")),
                 alone(k),
+                false,
             );
         }
     }
@@ -262,6 +270,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
             ),
             "emitters".into(),
             d,
+            false,
         );
     }
 
@@ -278,6 +287,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
             format!("no lights, no medium{depth_note}: the ambient term"),
             "environment".into(),
             d,
+            false,
         );
     }
 
@@ -295,6 +305,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
                 "no medium in either".into(),
                 "fog-off".into(),
                 d,
+                false,
             );
             if has_env {
                 let mut d = desc.clone();
@@ -305,6 +316,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
                     "no lights: the fog blend under the environment".into(),
                     "fog-only".into(),
                     d,
+                    false,
                 );
             } else {
                 notes.push("\"fog only\" skipped: the environment is black, so the image would be".to_string() + " black");
@@ -317,6 +329,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
                     format!("light_attenuation = {}", d.raster.light_attenuation),
                     "light-leg".into(),
                     d,
+                    true,
                 );
             }
         }
@@ -335,6 +348,7 @@ pub fn variants(desc: &SceneDesc) -> (Vec<Variant>, Vec<String>) {
             ),
             "shadows".into(),
             d,
+            true,
         );
     }
     if desc.materials.iter().any(|m| m.gltf.is_some()) {
@@ -392,21 +406,39 @@ pub fn validate(
         progress: opts.progress,
         time_limit: None,
     };
+    // The rows that change only the raster model share the whole model's ground truth: it
+    // is rendered once, paired with each of their raster models (the difference of each).
+    let shared: Vec<usize> = (1..variants.len())
+        .filter(|&i| variants[i].raster_only)
+        .collect();
+    let mut whole: Option<(RenderResult, Vec<Film>)> = None;
     let mut rows = Vec::new();
     for (i, (v, (path_scene, raster_scene))) in variants.iter().zip(&scenes).enumerate() {
         if opts.progress {
             eprintln!("row {}/{}: {} ({})", i + 1, variants.len(), v.name, v.what);
         }
-        let (path, diff) = render_paired(
-            path_scene,
-            raster_scene,
-            &render_opts(path_scene),
-            interrupted,
-        );
+        let own;
+        let (path, diff) = match (&whole, shared.iter().position(|&j| j == i)) {
+            (Some((path, diffs)), Some(k)) => (path, &diffs[k + 1]),
+            _ => {
+                let mut pairs = vec![raster_scene];
+                if i == 0 {
+                    pairs.extend(shared.iter().map(|&j| &scenes[j].1));
+                }
+                own = render_paired(path_scene, &pairs, &render_opts(path_scene), interrupted);
+                if i == 0 {
+                    whole = Some(own);
+                    let (path, diffs) = whole.as_ref().expect("just set");
+                    (path, &diffs[0])
+                } else {
+                    (&own.0, &own.1[0])
+                }
+            }
+        };
         let raster = render(raster_scene, &render_opts(raster_scene), interrupted);
         if i == 0 {
             for (scene, result, name) in [
-                (path_scene, &path, "path"),
+                (path_scene, path, "path"),
                 (raster_scene, &raster, "raster"),
             ] {
                 let image = output::to_image(scene, result, 0);
@@ -414,11 +446,11 @@ pub fn validate(
             }
         }
         let png = format!("{}.png", v.slug);
-        rows.push(measure(v, &path, &raster, &diff, &png)?);
+        rows.push(measure(v, path, &raster, diff, &png)?);
         side_by_side(
             &opts.out_dir,
             &png,
-            &path,
+            path,
             &raster,
             output::encoding(path_scene),
         )?;

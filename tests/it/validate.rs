@@ -398,7 +398,8 @@ fn a_paired_render_holds_the_difference_of_the_two_renders_sample_by_sample() {
         time_limit: None,
     };
     let stop = AtomicBool::new(false);
-    let (paired, diff) = verity::render::render_paired(&path, &raster, &opts, &stop);
+    let (paired, diffs) = verity::render::render_paired(&path, &[&raster], &opts, &stop);
+    let diff = &diffs[0];
     let alone = verity::render::render(&path, &opts, &stop);
     let r = verity::render::render(&raster, &opts, &stop);
     assert_eq!(paired.film.color(), alone.film.color());
@@ -425,6 +426,30 @@ fn a_paired_render_holds_the_difference_of_the_two_renders_sample_by_sample() {
     assert!(
         (0.8..1.25).contains(&ratio),
         "difference / path variance {ratio}"
+    );
+
+    // Several pairs at once (validate's rows that change only the raster model): each
+    // pair's film is the one it makes paired alone.
+    d.raster.shadows = true;
+    let shadowed = verity::Scene::build(&d).unwrap();
+    let (both, films) = verity::render::render_paired(&path, &[&raster, &shadowed], &opts, &stop);
+    let (_, alone_films) = verity::render::render_paired(&path, &[&shadowed], &opts, &stop);
+    assert_eq!(both.film.color(), paired.film.color());
+    for (k, want) in [(0, &diffs[0]), (1, &alone_films[0])] {
+        for (a, b) in films[k].pixels.iter().zip(&want.pixels) {
+            assert_eq!(
+                (a.n, a.mean, a.var_of_mean()),
+                (b.n, b.mean, b.var_of_mean())
+            );
+        }
+    }
+    assert!(
+        films[0]
+            .pixels
+            .iter()
+            .zip(&films[1].pixels)
+            .any(|(a, b)| a.mean != b.mean),
+        "the shadows change the model somewhere"
     );
 }
 
