@@ -70,7 +70,7 @@ struct BenchArgs {
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, lit_surface_sampling,
     /// lit_surface_technique, guiding, medium_split, emitter_equiangular,
-    /// equiangular_phase, collision_sampling, sampler, jitter, lit_sphere_sampling,
+    /// equiangular_phase, equiangular_falloff, collision_sampling, sampler, jitter, lit_sphere_sampling,
     /// shadow_roulette, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
@@ -206,6 +206,11 @@ struct RenderArgs {
     /// [render] equiangular_phase): auto (on where g != 0), on, off.
     #[arg(long, value_name = "NAME")]
     equiangular_phase: Option<String>,
+    /// Whether the equiangular samples towards a spot light follow its falloff, its range
+    /// window and the phase function (overrides [render] equiangular_falloff): auto (on),
+    /// on, off.
+    #[arg(long, value_name = "NAME")]
+    equiangular_falloff: Option<String>,
     /// Where a collision in a scattering medium takes place along its segment (overrides
     /// [render] collision_sampling): auto (the mixture about the lights the direction
     /// mixture aims at, where light in the medium is gathered by equiangular samples and
@@ -306,10 +311,10 @@ fn load_desc(scene: Option<&Path>) -> Result<SceneDesc> {
 fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
         COLLISION_SAMPLING_CHOICES, DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES,
-        EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES, LINE_SAMPLING_CHOICES,
-        LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES,
-        MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES,
-        pick, shadow_roulette_word,
+        EQUIANGULAR_FALLOFF_CHOICES, EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
+        LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
+        LIT_SURFACE_TECHNIQUE_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES,
+        SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick, shadow_roulette_word,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -353,6 +358,11 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     if let Some(e) = &a.equiangular_phase {
         desc.render.equiangular_phase = pick("--equiangular-phase", e, EQUIANGULAR_PHASE_CHOICES)
             .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(e) = &a.equiangular_falloff {
+        desc.render.equiangular_falloff =
+            pick("--equiangular-falloff", e, EQUIANGULAR_FALLOFF_CHOICES)
+                .map_err(anyhow::Error::msg)?;
     }
     if let Some(c) = &a.collision_sampling {
         desc.render.collision_sampling =

@@ -14,9 +14,10 @@ use crate::medium::{FreeFlightMethod, TransmittanceEstimator};
 use crate::scene::Scene;
 use crate::scene::desc::{
     CollisionSamplingChoice, DirectionSamplingChoice, EmitterEquiangularChoice,
-    EquiangularPhaseChoice, GuidingChoice, JitterChoice, LineSamplingChoice,
-    LitSphereSamplingChoice, LitSurfaceSamplingChoice, LitSurfaceTechniqueChoice,
-    MediumSamplingChoice, MediumSplitChoice, SHADOW_ROULETTE, TransmittanceChoice,
+    EquiangularFalloffChoice, EquiangularPhaseChoice, GuidingChoice, JitterChoice,
+    LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
+    LitSurfaceTechniqueChoice, MediumSamplingChoice, MediumSplitChoice, SHADOW_ROULETTE,
+    TransmittanceChoice,
 };
 
 /// Where a medium's direct light is gathered along a ray segment.
@@ -65,6 +66,9 @@ pub struct MediumPlan {
     /// medium::equiangular): its g, 0 for plain equiangular sampling, and the set-up's
     /// constants of it.
     pub equiangular: crate::medium::equiangular::Kernel,
+    /// A spot light's equiangular samples follow its falloff, its range window and the
+    /// phase function (`equiangular_falloff`; medium::profiled).
+    pub falloff: bool,
     /// The share of a collision's place drawn from the lights' equiangular set-ups on its
     /// segment (`collision_sampling`; integrator::path): 0 for free flight's alone.
     pub collision_mix: f64,
@@ -262,6 +266,12 @@ impl Plan {
                     split_camera: split && closed,
                     scatters,
                     collision_mix: 0.0,
+                    // Measured by `verity bench` (docs/PERFORMANCE.md, "Equiangular samples
+                    // that follow a spot's falloff").
+                    falloff: r.equiangular_falloff != EquiangularFalloffChoice::Off
+                        && lights
+                            .iter()
+                            .any(|&i| matches!(scene.lights[i], crate::light::Light::Spot(_))),
                     equiangular: crate::medium::equiangular::Kernel::new(
                         match r.equiangular_phase {
                             EquiangularPhaseChoice::Off => 0.0,
@@ -908,7 +918,7 @@ impl fmt::Display for Plan {
         match &self.medium {
             Some(m) => writeln!(
                 f,
-                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}{}, {}{}",
+                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}{}{}, {}{}",
                 m.transmittance,
                 m.free_flight,
                 m.sampling,
@@ -918,6 +928,11 @@ impl fmt::Display for Plan {
                     (_, g) => format!(
                         " (its density times the phase function's 1 / (1 + g^2 - 2 g mu), g {g})"
                     ),
+                },
+                if m.falloff && m.sampling != DistanceSampling::FreeFlight {
+                    " (towards spot lights by their falloff, range window and phase function)"
+                } else {
+                    ""
                 },
                 if m.split_camera {
                     "camera segment split into its collision and what lies beyond"

@@ -25,7 +25,9 @@ use crate::jitter::Jitter;
 use crate::math::rng::SampleRng;
 use crate::plan::{DirectionPlan, Plan};
 use crate::scene::Scene;
-use crate::scene::desc::{EquiangularPhaseChoice, IntegratorKind, JitterChoice};
+use crate::scene::desc::{
+    EquiangularFalloffChoice, EquiangularPhaseChoice, IntegratorKind, JitterChoice,
+};
 
 /// How to run a render.
 #[derive(Clone, Debug)]
@@ -538,7 +540,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_surface_technique={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_surface_technique={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} equiangular_falloff={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
         r.width,
         r.height,
         r.spp,
@@ -558,6 +560,12 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         r.emitter_equiangular,
         // Resolved: "auto" and "on" take the same samples.
         if r.equiangular_phase == EquiangularPhaseChoice::Off {
+            "off"
+        } else {
+            "on"
+        },
+        // Resolved: "auto" and "on" take the same samples.
+        if r.equiangular_falloff == EquiangularFalloffChoice::Off {
             "off"
         } else {
             "on"

@@ -7,10 +7,10 @@ use serde::Serialize;
 use crate::SceneDesc;
 use crate::scene::desc::{
     COLLISION_SAMPLING_CHOICES, DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES,
-    EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES, LINE_SAMPLING_CHOICES,
-    LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES,
-    MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES,
-    TRANSMITTANCE_CHOICES, shadow_roulette_word,
+    EQUIANGULAR_FALLOFF_CHOICES, EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
+    LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
+    LIT_SURFACE_TECHNIQUE_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc,
+    SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, shadow_roulette_word,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -92,6 +92,9 @@ impl BenchConfig {
                     r.emitter_equiangular = pick(k, v, EMITTER_EQUIANGULAR_CHOICES)?
                 }
                 "equiangular_phase" => r.equiangular_phase = pick(k, v, EQUIANGULAR_PHASE_CHOICES)?,
+                "equiangular_falloff" => {
+                    r.equiangular_falloff = pick(k, v, EQUIANGULAR_FALLOFF_CHOICES)?
+                }
                 "collision_sampling" => {
                     r.collision_sampling = pick(k, v, COLLISION_SAMPLING_CHOICES)?
                 }
@@ -114,7 +117,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, lit_surface_technique, guiding, medium_split, emitter_equiangular, equiangular_phase, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, lit_surface_technique, guiding, medium_split, emitter_equiangular, equiangular_phase, equiangular_falloff, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette or march_step"
                 ),
             }
         }

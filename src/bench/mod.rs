@@ -23,6 +23,7 @@
 //! | `medium_split` | `auto`, `camera`, `none` |
 //! | `emitter_equiangular` | `auto`, `on`, `off` |
 //! | `equiangular_phase` | `auto`, `on`, `off` |
+//! | `equiangular_falloff` | `auto`, `on`, `off` |
 //! | `collision_sampling` | `auto`, `free_flight`, `mixture` |
 //! | `sampler` | `auto`, `independent`, `sobol` |
 //! | `march_step` | metres, > 0 |

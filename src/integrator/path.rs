@@ -66,6 +66,7 @@ use crate::math::frame::Frame;
 use crate::math::rng::SampleRng;
 use crate::math::sampling::{cosine_hemisphere, cosine_hemisphere_pdf};
 use crate::medium::passage::Passage;
+use crate::medium::profiled::{Profiled, Technique};
 use crate::medium::{
     FreeFlight, FreeFlightMethod, Medium, TransmittanceEstimator, equiangular, phase,
 };
@@ -206,7 +207,7 @@ impl EmitterSegment {
 
 /// The per-light pdf a segment's equiangular technique has for a point t (given its aim).
 #[inline]
-fn eq_pdf(e: Option<(f64, equiangular::Setup)>, t: f64) -> f64 {
+fn eq_pdf(e: Option<(f64, Technique)>, t: f64) -> f64 {
     e.map_or(0.0, |(aim_pdf, su)| aim_pdf * su.pdf(t))
 }
 
@@ -622,7 +623,7 @@ struct Path<'a, 'r> {
     /// pdf at a collision on the segment (None: the technique cannot sample there). Kept
     /// apart so that a set-up stays small: copied whole it would be a call to memcpy, and
     /// the spot scenes were 4% to 6% slower for it.
-    eq_su: SmallVec<[Option<equiangular::Setup>; 8]>,
+    eq_su: SmallVec<[Option<Technique>; 8]>,
     /// The current segment's ray, prepared for the set-ups (with `eq`).
     along: Option<equiangular::Along>,
     /// Russian roulette left for after the next segment's in-scattering: the last
@@ -1124,7 +1125,7 @@ impl<'a, 'r> Path<'a, 'r> {
             .collision_lights
             .iter()
             .filter(|&&k| !is_spot(k))
-            .filter_map(|&k| self.eq_su.get(k).and_then(Option::as_ref))
+            .filter_map(|&k| self.eq_su.get(k).and_then(Option::as_ref)?.plain())
             .chain(&apexes)
             .collect();
         mixed_collision(&vol, &seg, total, (o, d, t_far), &sus, u)
@@ -1178,9 +1179,8 @@ impl<'a, 'r> Path<'a, 'r> {
             let u_aim = self.rng.f64();
             let u_t = self.rng.f64();
             let setup = eq_setup(light, (o, d, unit), t0, t1, u_aim);
-            let su = setup.and_then(|e| {
-                equiangular::Setup::along(along.as_ref()?, e.t0, e.t1, e.aim, kernel)
-            });
+            let su = setup
+                .and_then(|e| eq_technique(light, along.as_ref()?, &e, kernel, vol.plan.falloff));
             self.eq.push(setup);
             self.eq_su.push(su);
             let Some(e) = setup else { continue };
@@ -1381,7 +1381,10 @@ impl<'a, 'r> Path<'a, 'r> {
                             ls.p.as_dvec3(),
                             &vol.plan.equiangular,
                         )?;
-                        Some((toward.pdf(line_s(light, ls.p.as_dvec3())), su))
+                        Some((
+                            toward.pdf(line_s(light, ls.p.as_dvec3())),
+                            Technique::Plain(su),
+                        ))
                     }
                     None => Some((e.aim_pdf, self.eq_su.get(k).copied().flatten()?)),
                 });
@@ -2595,6 +2598,26 @@ fn eq_setup(
     })
 }
 
+/// The equiangular technique of one light on a segment, given its interval and aim: a spot
+/// light's shaped by its falloff where the plan says so (`equiangular_falloff`), the plain
+/// set-up otherwise and where the shaped one cannot be made (medium::profiled).
+#[inline]
+fn eq_technique(
+    light: &Light,
+    along: &equiangular::Along,
+    e: &EqSetup,
+    kernel: &equiangular::Kernel,
+    falloff: bool,
+) -> Option<Technique> {
+    if falloff
+        && let Light::Spot(s) = light
+        && let Some(p) = Profiled::along(along, e.t0, e.t1, e.aim, kernel.g(), &s.cone())
+    {
+        return Some(Technique::Profiled(p));
+    }
+    equiangular::Setup::along(along, e.t0, e.t1, e.aim, kernel).map(Technique::Plain)
+}
+
 /// The end of an equiangular technique's interval [t0, t1] about `centre` on the ray
 /// o + t d (the camera's and the paths' directions are unit): an infinite segment is cut
 /// far beyond the light (a function of the light, not of the aim, so the pdf of every aim
@@ -2737,6 +2760,7 @@ mod tests {
                     split_camera: true,
                     scatters: true,
                     equiangular: Kernel::new(g),
+                    falloff: true,
                     collision_mix: mix,
                 };
                 let vol = Volume { m: &m, plan };

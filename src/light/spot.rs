@@ -27,6 +27,8 @@
 
 use glam::Vec3;
 
+use crate::medium::profiled::Cone;
+
 use super::{LightSample, range_window};
 
 #[derive(Clone, Debug)]
@@ -74,6 +76,17 @@ impl SpotLight {
             p: self.position,
             li: self.intensity * (falloff / d2),
         })
+    }
+
+    /// The light's falloff and range window, for the equiangular samples that follow them
+    /// (medium::profiled).
+    pub fn cone(&self) -> Cone {
+        Cone {
+            axis: self.direction.as_dvec3(),
+            cos_inner: f64::from(self.cos_inner),
+            cos_outer: f64::from(self.cos_outer),
+            range: self.range.map_or(f64::INFINITY, f64::from),
+        }
     }
 
     /// The falloff towards world point q (1 on the axis inside the inner cone).

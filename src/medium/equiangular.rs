@@ -122,6 +122,12 @@ impl Along {
             dn: d / speed,
         })
     }
+
+    /// The origin, the arc length per unit t and the unit direction.
+    #[inline]
+    pub fn parts(&self) -> (DVec3, f64, DVec3) {
+        (self.o, self.speed, self.dn)
+    }
 }
 
 /// The phase function's constants in the set-up, which depend on `g` alone: made once per

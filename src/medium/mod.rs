@@ -56,6 +56,7 @@ pub mod free_flight;
 pub mod noise;
 pub mod passage;
 pub mod phase;
+pub mod profiled;
 pub mod transmittance;
 
 #[cfg(test)]

@@ -136,7 +136,7 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
     assert!(verbose(&["--equiangular-phase", "on"], "b").contains(product));
     let out = verbose(&["--equiangular-phase", "off"], "c");
     assert!(
-        out.contains("direct light by Equiangular,") && !out.contains(product),
+        out.contains("direct light by Equiangular") && !out.contains(product),
         "{out}"
     );
     let (code, out) = v(&["render", scene, "--equiangular-phase", "yes", "-o", "d"]);

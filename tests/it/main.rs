@@ -12,6 +12,7 @@ mod collisions;
 mod compare;
 mod diagnose;
 mod directions;
+mod equiangular_falloff;
 mod equiangular_phase;
 mod footprints;
 mod gltf;

@@ -217,7 +217,7 @@ const SS_H: usize = 18;
 /// every pixel against adaptive quadrature of the single-scattering integral along its rays.
 fn single_scattering(
     light: &str,
-    (sampling, phase): (&str, &str),
+    (sampling, phase, falloff): (&str, &str, &str),
     transmittance: &str,
     radiance_at: &dyn Fn(DVec3, DVec3) -> f64,
 ) {
@@ -236,6 +236,7 @@ spp = 2
 max_depth = 1
 medium_sampling = "{sampling}"
 equiangular_phase = "{phase}"
+equiangular_falloff = "{falloff}"
 transmittance = "{transmittance}"
 [camera]
 eye = [0.0, 0.3, 5.0]
@@ -284,9 +285,28 @@ bounds = {{ min = [-1.5, -1.5, -1.5], max = [1.5, 1.5, 6.0] }}
         })
         .unzip();
     let stats = ray_stats(&scene, &rays, 512);
-    let floor = (sampling == "free_flight").then_some(&ff_var[..]);
+    // Points and directions are f32: where a ray grazes a spot's cone the falloff's ramp
+    // (cos s - cos outer, in f32) loses its digits to the rounding of the point. Two rays
+    // at 2e-13 and 2e-12 of the brightest's 8.6e-3 are 5% and 0.2% off for that reason,
+    // errors of 1e-12 of the brightest, which the falloff samples' small variance would
+    // show as z 17 and 27. Every ray's standard error is floored at 1e-9 of the brightest
+    // ray's value, a thousand times that error.
+    let scale = expected.iter().fold(0.0f64, |m, &e| m.max(e));
+    let rounding = (1e-9 * scale).powi(2) * stats.first().map_or(1, |s| s.n) as f64;
+    let floor: Vec<f64> = (0..rays.len())
+        .map(|i| {
+            rounding.max(if sampling == "free_flight" {
+                ff_var[i]
+            } else {
+                0.0
+            })
+        })
+        .collect();
+    let floor = Some(&floor[..]);
     assert_z(
-        &format!("single scattering, {sampling} (equiangular_phase {phase}), {transmittance}"),
+        &format!(
+            "single scattering, {sampling} (equiangular_phase {phase}, equiangular_falloff {falloff}), {transmittance}"
+        ),
         z_rays(&stats, &expected, floor, 1e-5),
         6.0,
     );
@@ -309,11 +329,11 @@ fn single_scattering_of_a_point_light_matches_quadrature_with_every_distance_sam
     // 0-or-1 estimate, whose rare large values defeat a z-test at this sample count.
     // The equiangular samples with and without the phase function in their density.
     for sampling in [
-        ("free_flight", "auto"),
-        ("equiangular", "on"),
-        ("equiangular", "off"),
-        ("mis", "on"),
-        ("mis", "off"),
+        ("free_flight", "auto", "auto"),
+        ("equiangular", "on", "auto"),
+        ("equiangular", "off", "auto"),
+        ("mis", "on", "auto"),
+        ("mis", "off", "auto"),
     ] {
         single_scattering(&light, sampling, "analytic", &li);
     }
@@ -339,11 +359,16 @@ fn single_scattering_of_a_spot_beam_matches_quadrature() {
         let t = (((-v / r).dot(axis) - co) / (ci - co)).clamp(0.0, 1.0);
         hg((v / r).dot(d), g) * i * t * t / (r * r) * (-sigma * r).exp()
     };
+    // The equiangular samples towards the spot by its falloff (equiangular_falloff, the
+    // default) and without it, each with and without the phase function.
     for sampling in [
-        ("equiangular", "on"),
-        ("equiangular", "off"),
-        ("mis", "on"),
-        ("free_flight", "auto"),
+        ("equiangular", "on", "on"),
+        ("equiangular", "off", "on"),
+        ("equiangular", "on", "off"),
+        ("equiangular", "off", "off"),
+        ("mis", "on", "on"),
+        ("mis", "on", "off"),
+        ("free_flight", "auto", "auto"),
     ] {
         single_scattering(&light, sampling, "analytic", &li);
     }

@@ -144,6 +144,19 @@ pub enum EquiangularPhaseChoice {
     Off,
 }
 
+/// Whether the equiangular samples towards a spot light follow its falloff
+/// (medium::profiled).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EquiangularFalloffChoice {
+    /// On (a spot light's samples by its falloff, its range window and the phase function).
+    Auto,
+    /// The density through the falloff times the range window times the phase function at
+    /// 9 angles seen from the light, piecewise linear in that angle.
+    On,
+    /// The equiangular density of `equiangular_phase` for spot lights too.
+    Off,
+}
+
 /// Where a collision in a scattering medium takes place along its segment
 /// (integrator::path, `place_collision`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -259,6 +272,13 @@ pub const EQUIANGULAR_PHASE_CHOICES: &[(&str, EquiangularPhaseChoice)] = &[
     ("off", EquiangularPhaseChoice::Off),
 ];
 
+/// The words of `equiangular_falloff` and what they mean.
+pub const EQUIANGULAR_FALLOFF_CHOICES: &[(&str, EquiangularFalloffChoice)] = &[
+    ("auto", EquiangularFalloffChoice::Auto),
+    ("on", EquiangularFalloffChoice::On),
+    ("off", EquiangularFalloffChoice::Off),
+];
+
 /// One of `options` by name, for command-line flags that override [render] keys; the error
 /// lists the words that would be right.
 pub fn pick<T: Copy>(flag: &str, value: &str, options: &[(&str, T)]) -> Result<T, String> {
@@ -293,6 +313,7 @@ pub struct RenderDesc {
     pub medium_split: MediumSplitChoice,
     pub emitter_equiangular: EmitterEquiangularChoice,
     pub equiangular_phase: EquiangularPhaseChoice,
+    pub equiangular_falloff: EquiangularFalloffChoice,
     pub collision_sampling: CollisionSamplingChoice,
     pub sampler: SamplerChoice,
     pub jitter: JitterChoice,
@@ -433,6 +454,7 @@ impl Default for RenderDesc {
             medium_split: MediumSplitChoice::Auto,
             emitter_equiangular: EmitterEquiangularChoice::Auto,
             equiangular_phase: EquiangularPhaseChoice::Auto,
+            equiangular_falloff: EquiangularFalloffChoice::Auto,
             collision_sampling: CollisionSamplingChoice::Auto,
             sampler: SamplerChoice::Auto,
             jitter: JitterChoice::Auto,
@@ -488,6 +510,7 @@ const RENDER_KEYS: &[&str] = &[
     "medium_split",
     "emitter_equiangular",
     "equiangular_phase",
+    "equiangular_falloff",
     "collision_sampling",
     "sampler",
     "jitter",
@@ -545,6 +568,11 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             "equiangular_phase",
             d.equiangular_phase,
             EQUIANGULAR_PHASE_CHOICES,
+        )?,
+        equiangular_falloff: t.choice(
+            "equiangular_falloff",
+            d.equiangular_falloff,
+            EQUIANGULAR_FALLOFF_CHOICES,
         )?,
         collision_sampling: t.choice(
             "collision_sampling",
