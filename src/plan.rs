@@ -929,10 +929,10 @@ impl fmt::Display for Plan {
                         " (its density times the phase function's 1 / (1 + g^2 - 2 g mu), g {g})"
                     ),
                 },
-                if m.falloff && m.sampling != DistanceSampling::FreeFlight {
-                    " (towards spot lights by their falloff, range window and phase function)"
-                } else {
-                    ""
+                match (m.falloff, m.sampling, m.equiangular.g()) {
+                    (false, _, _) | (_, DistanceSampling::FreeFlight, _) => "",
+                    (_, _, 0.0) => " (towards spot lights by their falloff and range window)",
+                    _ => " (towards spot lights by their falloff, range window and phase function)",
                 },
                 if m.split_camera {
                     "camera segment split into its collision and what lies beyond"

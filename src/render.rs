@@ -564,8 +564,14 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         } else {
             "on"
         },
-        // Resolved: "auto" and "on" take the same samples.
-        if r.equiangular_falloff == EquiangularFalloffChoice::Off {
+        // Resolved: "auto" and "on" take the same samples, and without a spot light every
+        // choice does.
+        if r.equiangular_falloff == EquiangularFalloffChoice::Off
+            || !scene
+                .lights
+                .iter()
+                .any(|l| matches!(l, crate::light::Light::Spot(_)) && l.max_intensity() > 0.0)
+        {
             "off"
         } else {
             "on"

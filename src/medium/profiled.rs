@@ -183,7 +183,7 @@ impl Profiled {
     }
 
     /// The density per unit t at ray parameter t inside the interval, given the angle
-    /// `phi = theta - theta_a` there.
+    /// `phi = theta - theta_a` there (from t: [`Profiled::pdf`]).
     #[inline]
     fn pdf_at(&self, t: f64, phi: f64) -> f64 {
         let pos = (phi / self.bin).max(0.0);
@@ -212,12 +212,13 @@ impl Profiled {
             }
             rest -= area;
         }
-        let phi = (k as f64 + f) * self.bin;
-        let tan_phi = phi.tan();
+        let tan_phi = ((k as f64 + f) * self.bin).tan();
         let (dist, a) = (self.dist, self.a);
         let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
         let t = (self.t0 + s_rel / self.speed).clamp(self.t0, self.t1);
-        (t, self.pdf_at(t, phi))
+        // The density from t itself, as `pdf` gives it (the same bits for the collision's
+        // MIS, and right where the clamp moved t).
+        (t, self.pdf(t))
     }
 
     /// The density per unit t of [`Profiled::sample`] at t; 0 outside the interval.
@@ -287,8 +288,9 @@ mod tests {
         }
     }
 
-    /// The spot's profile by plain vector geometry, against which [`Cone::value`] and the
-    /// node's rotation are checked: the direction `w` from the light, `r` its distance.
+    /// The spot's profile by plain vector geometry, against which the nodes' values (the
+    /// ramp by multiplications, the rotation) are checked: the direction `w` from the
+    /// light, `r` its distance.
     fn profile_of(cone: &Cone, w: DVec3, r: f64) -> f64 {
         let cos_s = w.normalize().dot(cone.axis);
         let x = if cone.cos_inner > cone.cos_outer {
@@ -309,9 +311,9 @@ mod tests {
         let down = DVec3::new(0.1, -1.0, 0.05).normalize();
         let c = DVec3::new(0.0, 5.0, 0.0);
         let o = DVec3::new(-8.0, 1.0, 0.3);
-        // The cone's chord on the ray o + t X (with its ramps at both ends).
-        let chord = |inner: f64, outer: f64| {
-            let (a, b) = super::super::equiangular::clip_to_cone(
+        // The outer cone's chord on the ray o + t X (with its ramps at both ends).
+        let chord = |outer: f64| {
+            super::super::equiangular::clip_to_cone(
                 o,
                 DVec3::X,
                 0.0,
@@ -320,12 +322,10 @@ mod tests {
                 down,
                 outer.to_radians().cos(),
             )
-            .unwrap();
-            let _ = inner;
-            (a, b)
+            .unwrap()
         };
-        let (a, b) = chord(12.0, 22.0);
-        let (a2, b2) = chord(0.0, 5.0);
+        let (a, b) = chord(22.0);
+        let (a2, b2) = chord(5.0);
         vec![
             (
                 "the beam's chord, g 0.4",
@@ -367,6 +367,30 @@ mod tests {
                 (spot(down, 12.0, 22.0, 5.0)),
                 0.9,
             ),
+            // Extremes (their spread is not asserted: a phase function this peaked is
+            // narrower than a bin): a ray 1e-4 from a light that lights a half-space, on both
+            // sides of its foot (a span of pi - 5e-5), and a segment running out to where
+            // its angle is pi / 2 - 4e-4.
+            (
+                "extreme: next to the light, span near pi, g 0.999",
+                DVec3::new(-4.0, 5.0 + 1e-4, 0.0),
+                DVec3::X,
+                0.0,
+                8.0,
+                c,
+                spot(DVec3::Y, 90.0, 90.0, f64::INFINITY),
+                0.999,
+            ),
+            (
+                "extreme: far along to pi / 2, g -0.97",
+                DVec3::new(0.0, 1.0, 0.0),
+                DVec3::X,
+                0.0,
+                1e4,
+                c,
+                spot(-DVec3::Y, 90.0, 90.0, f64::INFINITY),
+                -0.97,
+            ),
             (
                 "a hard edge, far along",
                 o,
@@ -404,16 +428,24 @@ mod tests {
         for (k, (what, o, d, t0, t1, c, profile, g)) in configs().into_iter().enumerate() {
             let ray = Along::new(o, d).unwrap();
             let p = Profiled::along(&ray, t0, t1, c, g, &profile).unwrap();
-            let edges: Vec<f64> = (0..=bins)
-                .map(|i| t0 + (t1 - t0) * i as f64 / bins as f64)
+            // Edges equal in angle seen from the light (delta + D tan(theta)), so that the
+            // spike of a ray next to the light spreads over many bins.
+            let theta_a = p.a.atan2(p.dist);
+            let span = p.bin * BINS as f64;
+            let mut edges: Vec<f64> = (0..=bins)
+                .map(|i| {
+                    let theta = theta_a + span * i as f64 / bins as f64;
+                    ((p.delta + p.dist * theta.tan()) / p.speed).clamp(t0, t1)
+                })
                 .collect();
+            (edges[0], edges[bins]) = (t0, t1);
             let mut rng = Rng::new(300 + k as u64);
             let mut counts = vec![0.0; bins];
             for _ in 0..n {
                 let (t, pdf) = p.sample(rng.uniform());
                 assert!(t >= t0 && t <= t1, "{what}: t={t}");
                 assert!(
-                    (pdf - p.pdf(t)).abs() <= 1e-9 * pdf,
+                    pdf == p.pdf(t),
                     "{what}: returned pdf {pdf} against {}",
                     p.pdf(t)
                 );
@@ -452,8 +484,9 @@ mod tests {
                 (m2 / (m1 * m1) - 1.0).max(0.0).sqrt()
             };
             let (rs_profiled, rs_plain) = (spread(&|t| p.pdf(t)), spread(&|t| plain.pdf(t)));
+            assert!(rs_profiled.is_finite(), "{what}: spread {rs_profiled}");
             assert!(
-                rs_profiled < 0.12,
+                what.starts_with("extreme") || rs_profiled < 0.12,
                 "{what}: relative spread {rs_profiled} (plain {rs_plain})"
             );
             if what.contains("chord") || what.contains("range") || what.contains("narrow") {

@@ -183,3 +183,20 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
         );
     }
 }
+
+#[test]
+fn the_settings_fingerprint_tells_the_choice_only_where_a_spot_is() {
+    // Shards merge only with equal fingerprints: on and off take different samples where a
+    // spot light is, and the same samples where none is.
+    let fingerprint = |name: &str, falloff: EquiangularFalloffChoice| {
+        let mut desc = common::example(name, "auto", (8, 6), 1, 1);
+        desc.render.equiangular_falloff = falloff;
+        verity::render::settings_fingerprint(&verity::Scene::build(&desc).unwrap())
+    };
+    use EquiangularFalloffChoice::{Auto, Off, On};
+    let spot = |f| fingerprint("spot", f);
+    assert_eq!(spot(Auto), spot(On));
+    assert_ne!(spot(On), spot(Off));
+    let spotless = |f| fingerprint("bench/point_uniform_fog", f);
+    assert_eq!(spotless(On), spotless(Off));
+}

@@ -367,6 +367,7 @@ fn single_scattering_of_a_spot_beam_matches_quadrature() {
         ("equiangular", "on", "off"),
         ("equiangular", "off", "off"),
         ("mis", "on", "on"),
+        ("mis", "off", "on"),
         ("mis", "on", "off"),
         ("free_flight", "auto", "auto"),
     ] {

@@ -148,10 +148,12 @@ pub enum EquiangularPhaseChoice {
 /// (medium::profiled).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EquiangularFalloffChoice {
-    /// On (a spot light's samples by its falloff, its range window and the phase function).
+    /// On (a spot light's samples by its falloff, its range window and, where
+    /// `equiangular_phase` takes it, the phase function).
     Auto,
-    /// The density through the falloff times the range window times the phase function at
-    /// 9 angles seen from the light, piecewise linear in that angle.
+    /// The density through the falloff times the range window (times the phase function
+    /// where `equiangular_phase` takes it) at 9 angles seen from the light, piecewise
+    /// linear in that angle.
     On,
     /// The equiangular density of `equiangular_phase` for spot lights too.
     Off,
