@@ -23,11 +23,9 @@ use crate::integrator::path::{self, Counters};
 use crate::integrator::raster::{self, RasterSettings};
 use crate::jitter::Jitter;
 use crate::math::rng::SampleRng;
-use crate::plan::{DirectionPlan, Plan};
+use crate::plan::{DirectionPlan, DistanceSampling, Plan};
 use crate::scene::Scene;
-use crate::scene::desc::{
-    EquiangularFalloffChoice, EquiangularPhaseChoice, IntegratorKind, JitterChoice,
-};
+use crate::scene::desc::{EquiangularPhaseChoice, IntegratorKind, JitterChoice};
 
 /// How to run a render.
 #[derive(Clone, Debug)]
@@ -539,6 +537,8 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         IntegratorKind::Path => String::new(),
         IntegratorKind::Raster => format!(" raster={:?}", scene.raster),
     };
+    // The path tracer's resolved choices.
+    let plan = (r.integrator == IntegratorKind::Path).then(|| Plan::of(scene));
     format!(
         "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_surface_technique={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} equiangular_falloff={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
         r.width,
@@ -564,17 +564,16 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         } else {
             "on"
         },
-        // Resolved: "auto" and "on" take the same samples, and without a spot light every
-        // choice does.
-        if r.equiangular_falloff == EquiangularFalloffChoice::Off
-            || !scene
-                .lights
-                .iter()
-                .any(|l| matches!(l, crate::light::Light::Spot(_)) && l.max_intensity() > 0.0)
+        // Resolved by the plan: "auto" and "on" take the same samples, and where it takes
+        // none (no spot light, no medium, free flight alone) every choice does.
+        if plan
+            .as_ref()
+            .and_then(|p| p.medium.as_ref())
+            .is_some_and(|m| m.falloff && m.sampling != DistanceSampling::FreeFlight)
         {
-            "off"
-        } else {
             "on"
+        } else {
+            "off"
         },
         r.collision_sampling,
         // Resolved, so that "auto" and "sobol" shards (the same numbers) merge.
@@ -586,10 +585,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
             "lights"
         },
         // Resolved: "auto" and its value are the same numbers.
-        match r.integrator {
-            IntegratorKind::Path => Plan::of(scene).shadow_roulette,
-            IntegratorKind::Raster => 0.0,
-        }
+        plan.as_ref().map_or(0.0, |p| p.shadow_roulette)
     ) + &raster
         // Only where set, so that whole renders keep the fingerprint they had.
         // lights_from: the sixteenth session's shards numbered the lights from 0, so the

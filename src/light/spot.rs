@@ -85,7 +85,7 @@ impl SpotLight {
             axis: self.direction.as_dvec3(),
             cos_inner: f64::from(self.cos_inner),
             cos_outer: f64::from(self.cos_outer),
-            range: self.range.map_or(f64::INFINITY, f64::from),
+            range: self.range,
         }
     }
 

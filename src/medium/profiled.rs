@@ -38,6 +38,7 @@
 use glam::DVec3;
 
 use super::equiangular::{Along, PHASE_MIN_DIST_REL, Setup};
+use crate::light::range_window;
 use crate::math::elementary::atan2;
 
 /// The bins of the piecewise-linear density in `theta`.
@@ -49,28 +50,15 @@ pub const FLOOR: f64 = 1e-3;
 /// A spot light's profile: what it sends towards a direction at angle `s` from its axis and
 /// at distance `r`, over its peak (light::spot): `x^2`, `x = clamp((cos s - cos_outer) /
 /// (cos_inner - cos_outer), 0, 1)` (a hard edge where inner = outer), times the range window
-/// `clamp(1 - (r / range)^4, 0, 1)`.
+/// (light::range_window).
 #[derive(Clone, Copy, Debug)]
 pub struct Cone {
     /// The unit axis.
     pub axis: DVec3,
     pub cos_inner: f64,
     pub cos_outer: f64,
-    /// metres; infinite for no limit.
-    pub range: f64,
-}
-
-impl Cone {
-    /// The range window at distance `r` (1 without a range).
-    #[inline]
-    fn window(&self, r: f64) -> f64 {
-        if self.range.is_finite() {
-            let x2 = (r / self.range) * (r / self.range);
-            (1.0 - x2 * x2).max(0.0)
-        } else {
-            1.0
-        }
-    }
+    /// metres; None for no limit.
+    pub range: Option<f32>,
 }
 
 /// The equiangular technique of one light on one segment, shaped by the light's profile.
@@ -112,8 +100,7 @@ impl Profiled {
         }
         // e: from c towards the ray's foot, perpendicular to dn.
         let e = dn * delta - oc;
-        let e = (e - dn * e.dot(dn)) / dist;
-        let e = e.try_normalize()?;
+        let e = (e - dn * e.dot(dn)).try_normalize()?;
         let span = atan2(dist * (t1 - t0) * speed, dist * dist + a * b);
         if !(span > 0.0 && span.is_finite()) {
             return None;
@@ -136,7 +123,7 @@ impl Profiled {
         };
         let (xc, xs, x0) = (ea * ramp, da * ramp, cone.cos_outer * ramp);
         let (ka, kb) = (1.0 + g * g, 2.0 * g);
-        let ranged = cone.range.is_finite();
+        let ranged = cone.range.is_some();
         let mut values = [0f64; BINS + 1];
         let mut top = 0f64;
         for v in values.iter_mut() {
@@ -147,7 +134,11 @@ impl Profiled {
                 let x = x.clamp(0.0, 1.0);
                 x * x
             };
-            let window = if ranged { cone.window(dist / cos) } else { 1.0 };
+            let window = if ranged {
+                f64::from(range_window((dist / cos) as f32, cone.range))
+            } else {
+                1.0
+            };
             let phase = if g == 0.0 {
                 1.0
             } else {
@@ -284,7 +275,7 @@ mod tests {
             axis,
             cos_inner: inner_deg.to_radians().cos(),
             cos_outer: outer_deg.to_radians().cos(),
-            range,
+            range: range.is_finite().then_some(range as f32),
         }
     }
 
@@ -300,7 +291,9 @@ mod tests {
         } else {
             0.0
         };
-        let q = (r / cone.range).powi(4);
+        let q = cone
+            .range
+            .map_or(0.0, |range| (r / f64::from(range)).powi(4));
         x * x * (1.0 - q).clamp(0.0, 1.0)
     }
 

@@ -143,16 +143,7 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
     let scene = path.to_str().unwrap();
     let v = |args: &[&str]| common::cli::code_and_text(dir.path(), args);
     let verbose = |scene: &str, flags: &[&str], out: &str| {
-        let args = [
-            &[
-                "render", scene, "--spp", "1", "--width", "8", "--height", "6", "-v", "-o", out,
-            ][..],
-            flags,
-        ]
-        .concat();
-        let (code, text) = v(&args);
-        assert_eq!(code, Some(0), "{args:?}: {text}");
-        text
+        common::cli::plan_text(dir.path(), scene, flags, out)
     };
     let mixture =
         "a collision's place: free flight's 0.30, equiangular about lights [1, 2, 3] 0.70";

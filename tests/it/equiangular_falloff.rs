@@ -132,16 +132,7 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
     let scene = path.to_str().unwrap();
     let v = |args: &[&str]| common::cli::code_and_text(dir.path(), args);
     let verbose = |scene: &str, flags: &[&str], out: &str| {
-        let args = [
-            &[
-                "render", scene, "--spp", "1", "--width", "8", "--height", "6", "-v", "-o", out,
-            ][..],
-            flags,
-        ]
-        .concat();
-        let (code, text) = v(&args);
-        assert_eq!(code, Some(0), "{args:?}: {text}");
-        text
+        common::cli::plan_text(dir.path(), scene, flags, out)
     };
     let note = "towards spot lights by their falloff";
     assert!(verbose(scene, &[], "a").contains(note));
@@ -185,18 +176,23 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
 }
 
 #[test]
-fn the_settings_fingerprint_tells_the_choice_only_where_a_spot_is() {
+fn the_settings_fingerprint_tells_the_choice_only_where_a_spot_is_in_fog() {
     // Shards merge only with equal fingerprints: on and off take different samples where a
-    // spot light is, and the same samples where none is.
-    let fingerprint = |name: &str, falloff: EquiangularFalloffChoice| {
+    // spot light is in fog, and the same samples where none is or there is no fog.
+    let fingerprint = |name: &str, fog: bool, falloff: EquiangularFalloffChoice| {
         let mut desc = common::example(name, "auto", (8, 6), 1, 1);
         desc.render.equiangular_falloff = falloff;
+        if !fog {
+            desc.medium = None;
+        }
         verity::render::settings_fingerprint(&verity::Scene::build(&desc).unwrap())
     };
     use EquiangularFalloffChoice::{Auto, Off, On};
-    let spot = |f| fingerprint("spot", f);
+    let spot = |f| fingerprint("spot", true, f);
     assert_eq!(spot(Auto), spot(On));
     assert_ne!(spot(On), spot(Off));
-    let spotless = |f| fingerprint("bench/point_uniform_fog", f);
+    let spotless = |f| fingerprint("bench/point_uniform_fog", true, f);
     assert_eq!(spotless(On), spotless(Off));
+    let fogless = |f| fingerprint("spot", false, f);
+    assert_eq!(fogless(On), fogless(Off));
 }

@@ -119,18 +119,7 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
     let (dir, path) = common::cli::scene_dir(&text);
     let scene = path.to_str().unwrap();
     let v = |args: &[&str]| common::cli::code_and_text(dir.path(), args);
-    let verbose = |flags: &[&str], out: &str| {
-        let args = [
-            &[
-                "render", scene, "--spp", "1", "--width", "8", "--height", "6", "-v", "-o", out,
-            ][..],
-            flags,
-        ]
-        .concat();
-        let (code, text) = v(&args);
-        assert_eq!(code, Some(0), "{args:?}: {text}");
-        text
-    };
+    let verbose = |flags: &[&str], out: &str| common::cli::plan_text(dir.path(), scene, flags, out);
     let product = "its density times the phase function's 1 / (1 + g^2 - 2 g mu), g 0.3";
     assert!(verbose(&[], "a").contains(product));
     assert!(verbose(&["--equiangular-phase", "on"], "b").contains(product));

@@ -47,6 +47,21 @@ pub fn scene_dir(text: &str) -> (tempfile::TempDir, PathBuf) {
     (dir, scene)
 }
 
+/// `render -v` of `scene` in `dir` (1 spp at 8x6, to `out`) with extra `flags`: its
+/// output, the plan included; panics unless it succeeds.
+pub fn plan_text(dir: &Path, scene: &str, flags: &[&str], out: &str) -> String {
+    let args = [
+        &[
+            "render", scene, "--spp", "1", "--width", "8", "--height", "6", "-v", "-o", out,
+        ][..],
+        flags,
+    ]
+    .concat();
+    let (code, text) = code_and_text(dir, &args);
+    assert_eq!(code, Some(0), "{args:?}: {text}");
+    text
+}
+
 /// Writes a text file (a scene, an OBJ) into `dir`.
 pub fn write_file(dir: &Path, name: &str, text: &str) {
     std::fs::write(dir.join(name), text).unwrap();
