@@ -54,6 +54,32 @@ const SIDE_RUN_BASE: u32 = 0xFFFE_0000;
 /// The sample indices the Sobol' points cover (the crate's 16-bit index).
 pub const SOBOL_SAMPLES: u64 = 1 << 16;
 
+/// The first four dimensions of the Sobol' sequence at a bit-reversed index, as
+/// `sobol_burley::parts::sobol_int4_rev(index_rev, 0)` gives them, by table. A point is the
+/// xor of the direction numbers of its index's set bits (the crate takes the top 16 bits of
+/// the reversed index), so it is the xor of two points: one of the index's top byte alone,
+/// one of its second byte alone, each tabulated for all 256 values (8 KiB). The crate's
+/// loop over the set bits ends after a varying count of steps, a mispredicted branch in
+/// nearly every call: a fifth of the time of a render of surfaces was in it
+/// (docs/PERFORMANCE.md, "The Sobol' points by table").
+#[inline(always)]
+fn sobol4_rev(index_rev: u32) -> [u32; 4] {
+    static TABLE: std::sync::LazyLock<Box<[[[u32; 4]; 256]; 2]>> = std::sync::LazyLock::new(|| {
+        let mut t = Box::new([[[0u32; 4]; 256]; 2]);
+        for b in 0..256u32 {
+            t[0][b as usize] = sobol_burley::parts::sobol_int4_rev(b << 24, 0).into();
+            t[1][b as usize] = sobol_burley::parts::sobol_int4_rev(b << 16, 0).into();
+        }
+        t
+    });
+    let t = &**TABLE;
+    let (a, b) = (
+        t[0][(index_rev >> 24) as usize],
+        t[1][((index_rev >> 16) & 0xFF) as usize],
+    );
+    [a[0] ^ b[0], a[1] ^ b[1], a[2] ^ b[2], a[3] ^ b[3]]
+}
+
 /// The random stream of one sample of one pixel; `dim` counts the numbers drawn so far.
 #[derive(Clone, Debug)]
 pub struct SampleRng {
@@ -123,11 +149,11 @@ impl SampleRng {
     /// 256 samples (a test below).
     #[inline]
     fn sobol_run(&self, k: u32) -> [u32; 4] {
-        use sobol_burley::parts::{hash, owen_scramble_rev, sobol_int4_rev};
+        use sobol_burley::parts::{hash, owen_scramble_rev};
         const LANE: [u32; 4] = [0x912F_69BA, 0x174F_18AB, 0x691E_72CA, 0xB40C_C1B8];
         let run_seed = hash(self.sobol_seed ^ hash(k.wrapping_add(0x9E37_79B9)));
         let index = owen_scramble_rev(self.sobol_index_rev, run_seed);
-        let sobol: [u32; 4] = sobol_int4_rev(index, 0).into();
+        let sobol = sobol4_rev(index);
         // The scrambles lane by lane: the baseline x86-64 target has no 32-bit lane
         // multiply, and emulating it cost more than four scalar ones.
         std::array::from_fn(|j| {
@@ -235,6 +261,20 @@ impl SampleRng {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_sobol_table_gives_the_crates_points_bit_for_bit() {
+        // Every 16-bit index the crate reads, under low bits that it ignores.
+        for i in 0..=u16::MAX as u32 {
+            let index_rev = (i << 16) | (mix64(u64::from(i)) as u32 & 0xFFFF);
+            let crate_point: [u32; 4] = sobol_burley::parts::sobol_int4_rev(index_rev, 0).into();
+            assert_eq!(
+                sobol4_rev(index_rev),
+                crate_point,
+                "index_rev {index_rev:#010x}"
+            );
+        }
+    }
 
     #[test]
     fn uniforms_have_the_right_mean_and_variance() {
