@@ -82,20 +82,23 @@ pub fn clip_to_bounds(
     let Some((lo, hi)) = bounds else {
         return Some((0.0, t_max));
     };
-    let (mut t0, mut t1) = (0.0f64, t_max);
-    for axis in 0..3 {
-        let (oi, di) = (o[axis], d[axis]);
+    // The three slabs written out, not a loop over `o[axis]`: glam's indexing is a match
+    // with a panic arm, which the loop kept (a branch per read, 3% of the instructions of a
+    // point light in uniform fog).
+    let slab = |(t0, t1): (f64, f64), oi: f64, di: f64, lo: f64, hi: f64| {
         if di == 0.0 {
             // Parallel to the slab: inside it for every t, or never
-            if oi < lo[axis] || oi > hi[axis] {
+            if oi < lo || oi > hi {
                 return None;
             }
-            continue;
+            return Some((t0, t1));
         }
-        let (ta, tb) = ((lo[axis] - oi) / di, (hi[axis] - oi) / di);
-        t0 = t0.max(ta.min(tb));
-        t1 = t1.min(ta.max(tb));
-    }
+        let (ta, tb) = ((lo - oi) / di, (hi - oi) / di);
+        Some((t0.max(ta.min(tb)), t1.min(ta.max(tb))))
+    };
+    let t = slab((0.0f64, t_max), o.x, d.x, lo.x, hi.x)?;
+    let t = slab(t, o.y, d.y, lo.y, hi.y)?;
+    let (t0, t1) = slab(t, o.z, d.z, lo.z, hi.z)?;
     (t0 < t1).then_some((t0, t1))
 }
 
