@@ -438,8 +438,10 @@ mod tests {
         for _ in 0..500 {
             let o = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 8.0 - 4.0;
             let mut d = random_dir(&mut rng) * 2.0;
-            if rng.uniform() < 0.2 {
-                d.x = 0.0;
+            // Parallel to one of the slabs, on each axis in turn.
+            let parallel = rng.uniform();
+            if parallel < 0.3 {
+                d[(parallel * 10.0) as usize] = 0.0;
             }
             let t_max = 6.0 * rng.uniform();
             let clip = m.clip(o, d, t_max);
