@@ -66,8 +66,10 @@ pub struct MediumPlan {
     /// medium::equiangular): its g, 0 for plain equiangular sampling, and the set-up's
     /// constants of it.
     pub equiangular: crate::medium::equiangular::Kernel,
-    /// A spot light's equiangular samples follow its falloff, its range window and the
-    /// phase function (`equiangular_falloff`; medium::profiled).
+    /// A spot light's equiangular samples follow its falloff, its range window and (with
+    /// `equiangular`'s g) the phase function (`equiangular_falloff`; medium::profiled).
+    /// Resolved: true only where it takes samples, with a spot light among the lights and
+    /// equiangular samples on the segments (not free flight alone).
     pub falloff: bool,
     /// The share of a collision's place drawn from the lights' equiangular set-ups on its
     /// segment (`collision_sampling`; integrator::path): 0 for free flight's alone.
@@ -269,6 +271,7 @@ impl Plan {
                     // Measured by `verity bench` (docs/PERFORMANCE.md, "Equiangular samples
                     // that follow a spot's falloff").
                     falloff: r.equiangular_falloff != EquiangularFalloffChoice::Off
+                        && sampling != DistanceSampling::FreeFlight
                         && lights
                             .iter()
                             .any(|&i| matches!(scene.lights[i], crate::light::Light::Spot(_))),
@@ -929,9 +932,9 @@ impl fmt::Display for Plan {
                         " (its density times the phase function's 1 / (1 + g^2 - 2 g mu), g {g})"
                     ),
                 },
-                match (m.falloff, m.sampling, m.equiangular.g()) {
-                    (false, _, _) | (_, DistanceSampling::FreeFlight, _) => "",
-                    (_, _, 0.0) => " (towards spot lights by their falloff and range window)",
+                match (m.falloff, m.equiangular.g()) {
+                    (false, _) => "",
+                    (_, 0.0) => " (towards spot lights by their falloff and range window)",
                     _ => " (towards spot lights by their falloff, range window and phase function)",
                 },
                 if m.split_camera {

@@ -23,7 +23,7 @@ use crate::integrator::path::{self, Counters};
 use crate::integrator::raster::{self, RasterSettings};
 use crate::jitter::Jitter;
 use crate::math::rng::SampleRng;
-use crate::plan::{DirectionPlan, DistanceSampling, Plan};
+use crate::plan::{DirectionPlan, Plan};
 use crate::scene::Scene;
 use crate::scene::desc::{EquiangularPhaseChoice, IntegratorKind, JitterChoice};
 
@@ -569,7 +569,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
         if plan
             .as_ref()
             .and_then(|p| p.medium.as_ref())
-            .is_some_and(|m| m.falloff && m.sampling != DistanceSampling::FreeFlight)
+            .is_some_and(|m| m.falloff)
         {
             "on"
         } else {

@@ -83,8 +83,8 @@ pub fn clip_to_bounds(
         return Some((0.0, t_max));
     };
     // The three slabs written out, not a loop over `o[axis]`: glam's indexing is a match
-    // with a panic arm, which the loop kept (a branch per read, 3% of the instructions of a
-    // point light in uniform fog).
+    // with a panic arm, which the loop kept (a branch per read: 3% to 5% of the
+    // instructions of a point light in uniform fog, docs/PERFORMANCE.md).
     let slab = |(t0, t1): (f64, f64), oi: f64, di: f64, lo: f64, hi: f64| {
         if di == 0.0 {
             // Parallel to the slab: inside it for every t, or never

@@ -123,7 +123,6 @@ impl Profiled {
         };
         let (xc, xs, x0) = (ea * ramp, da * ramp, cone.cos_outer * ramp);
         let (ka, kb) = (1.0 + g * g, 2.0 * g);
-        let ranged = cone.range.is_some();
         let mut values = [0f64; BINS + 1];
         let mut top = 0f64;
         for v in values.iter_mut() {
@@ -134,11 +133,7 @@ impl Profiled {
                 let x = x.clamp(0.0, 1.0);
                 x * x
             };
-            let window = if ranged {
-                f64::from(range_window((dist / cos) as f32, cone.range))
-            } else {
-                1.0
-            };
+            let window = f64::from(range_window((dist / cos) as f32, cone.range));
             let phase = if g == 0.0 {
                 1.0
             } else {

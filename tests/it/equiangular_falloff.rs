@@ -12,7 +12,7 @@
 //! - the key, the flag and `render -v`.
 
 use crate::common;
-use verity::scene::desc::EquiangularFalloffChoice;
+use verity::scene::desc::{EquiangularFalloffChoice, MediumSamplingChoice};
 
 /// Single scattering of a spot light with a wide ramp (inner 10, outer 25 degrees) pointing
 /// down through a box of uniform fog, seen from the side, so that every ray crosses the
@@ -179,20 +179,34 @@ fn the_key_and_the_flag_are_read_and_wrong_values_refused() {
 fn the_settings_fingerprint_tells_the_choice_only_where_a_spot_is_in_fog() {
     // Shards merge only with equal fingerprints: on and off take different samples where a
     // spot light is in fog, and the same samples where none is or there is no fog.
-    let fingerprint = |name: &str, fog: bool, falloff: EquiangularFalloffChoice| {
+    let fingerprint = |name: &str,
+                       fog: bool,
+                       sampling: MediumSamplingChoice,
+                       falloff: EquiangularFalloffChoice| {
         let mut desc = common::example(name, "auto", (8, 6), 1, 1);
         desc.render.equiangular_falloff = falloff;
+        desc.render.medium_sampling = sampling;
         if !fog {
             desc.medium = None;
         }
         verity::render::settings_fingerprint(&verity::Scene::build(&desc).unwrap())
     };
     use EquiangularFalloffChoice::{Auto, Off, On};
-    let spot = |f| fingerprint("spot", true, f);
+    let spot = |f| fingerprint("spot", true, MediumSamplingChoice::Auto, f);
     assert_eq!(spot(Auto), spot(On));
     assert_ne!(spot(On), spot(Off));
-    let spotless = |f| fingerprint("bench/point_uniform_fog", true, f);
+    let spotless = |f| {
+        fingerprint(
+            "bench/point_uniform_fog",
+            true,
+            MediumSamplingChoice::Auto,
+            f,
+        )
+    };
     assert_eq!(spotless(On), spotless(Off));
-    let fogless = |f| fingerprint("spot", false, f);
+    let fogless = |f| fingerprint("spot", false, MediumSamplingChoice::Auto, f);
     assert_eq!(fogless(On), fogless(Off));
+    // Free flight alone takes no equiangular samples: the falloff has none to shape.
+    let free_flight = |f| fingerprint("spot", true, MediumSamplingChoice::FreeFlight, f);
+    assert_eq!(free_flight(On), free_flight(Off));
 }
