@@ -2116,12 +2116,37 @@ impl<'a, 'r> Path<'a, 'r> {
             return Next::End;
         }
         let wo = -self.ray.d;
-        let mixing = self.aim_from(sp.p, Some(sp.ng));
+        let mixing = if self.last_event_needs_no_mixture() {
+            self.aims.clear();
+            self.cones.clear();
+            self.guide_cdf = None;
+            None
+        } else {
+            self.aim_from(sp.p, Some(sp.ng))
+        };
         self.surface_lights(sp, wo);
         self.surface_emitters(sp, wo, mixing);
         self.surface_environment(sp, wo, mixing);
         self.connect(Vertex::Surface { sp, wo }, mixing);
         self.continue_from_surface(sp, wo, mixing)
+    }
+
+    /// Whether the surface event just counted is the last (`max_depth`) and its
+    /// continuation can find nothing the mixture aims at: it gathers only the environment
+    /// and emitting surfaces at its hit, and no light, lit surface or lit sphere adds to it
+    /// there (the mixture's aims, footprints and cones serve later events). Without
+    /// emitters or a guide the BSDF alone then draws it, as it does at the last medium
+    /// event: the work of setting up the aims and of their densities is saved, and the
+    /// environment's next-event estimate is weighted against the BSDF's density alone.
+    #[inline(always)]
+    fn last_event_needs_no_mixture(&self) -> bool {
+        self.events == self.plan.max_depth
+            && self.scene.emitters.is_empty()
+            && self
+                .plan
+                .direction
+                .as_ref()
+                .is_none_or(|dp| dp.guide.is_none())
     }
 
     /// The density with which the continuation from a surface picks wi: the BRDF's, or
