@@ -211,6 +211,12 @@ struct RenderArgs {
     /// on, off.
     #[arg(long, value_name = "NAME")]
     equiangular_falloff: Option<String>,
+    /// Whether a segment through a scattering medium takes the lights' next-event estimate
+    /// at the surface beyond it (weight T) before free flight chooses between its collision
+    /// and that surface (overrides [render] lights_beyond): auto (on where the medium's
+    /// transmittance has a closed form), on, off.
+    #[arg(long, value_name = "NAME")]
+    lights_beyond: Option<String>,
     /// Where a collision in a scattering medium takes place along its segment (overrides
     /// [render] collision_sampling): auto (the mixture about the lights the direction
     /// mixture aims at, where light in the medium is gathered by equiangular samples and
@@ -312,9 +318,9 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
     use verity::scene::desc::{
         COLLISION_SAMPLING_CHOICES, DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES,
         EQUIANGULAR_FALLOFF_CHOICES, EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
-        LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
-        LIT_SURFACE_TECHNIQUE_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES,
-        SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick, shadow_roulette_word,
+        LIGHTS_BEYOND_CHOICES, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES,
+        LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES, MEDIUM_SAMPLING_CHOICES,
+        MEDIUM_SPLIT_CHOICES, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, pick, shadow_roulette_word,
     };
     if let Some(t) = &a.transmittance {
         desc.render.transmittance =
@@ -363,6 +369,10 @@ fn apply_estimator_flags(desc: &mut SceneDesc, a: &RenderArgs) -> Result<()> {
         desc.render.equiangular_falloff =
             pick("--equiangular-falloff", e, EQUIANGULAR_FALLOFF_CHOICES)
                 .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(l) = &a.lights_beyond {
+        desc.render.lights_beyond =
+            pick("--lights-beyond", l, LIGHTS_BEYOND_CHOICES).map_err(anyhow::Error::msg)?;
     }
     if let Some(c) = &a.collision_sampling {
         desc.render.collision_sampling =

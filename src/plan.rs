@@ -15,7 +15,7 @@ use crate::scene::Scene;
 use crate::scene::desc::{
     CollisionSamplingChoice, DirectionSamplingChoice, EmitterEquiangularChoice,
     EquiangularFalloffChoice, EquiangularPhaseChoice, GuidingChoice, JitterChoice,
-    LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
+    LightsBeyondChoice, LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
     LitSurfaceTechniqueChoice, MediumSamplingChoice, MediumSplitChoice, SHADOW_ROULETTE,
     TransmittanceChoice,
 };
@@ -71,6 +71,11 @@ pub struct MediumPlan {
     /// Resolved: true only where it takes samples, with a spot light among the lights and
     /// equiangular samples on the segments (not free flight alone).
     pub falloff: bool,
+    /// A segment that may reach a surface takes the lights' next-event estimate there with
+    /// weight T before free flight chooses between its collision and the surface
+    /// (`lights_beyond`; integrator::path). Resolved: true only where the medium scatters
+    /// and its transmittance has a closed form.
+    pub lights_beyond: bool,
     /// The share of a collision's place drawn from the lights' equiangular set-ups on its
     /// segment (`collision_sampling`; integrator::path): 0 for free flight's alone.
     pub collision_mix: f64,
@@ -267,6 +272,12 @@ impl Plan {
                     split,
                     split_camera: split && closed,
                     scatters,
+                    // Measured at equal spp and by `verity bench` (docs/PERFORMANCE.md,
+                    // "The lights' estimate beyond a segment").
+                    lights_beyond: scatters
+                        && free_flight == FreeFlightMethod::ClosedForm
+                        && !lights.is_empty()
+                        && r.lights_beyond != LightsBeyondChoice::Off,
                     collision_mix: 0.0,
                     // Measured by `verity bench` (docs/PERFORMANCE.md, "Equiangular samples
                     // that follow a spot's falloff").
@@ -921,7 +932,7 @@ impl fmt::Display for Plan {
         match &self.medium {
             Some(m) => writeln!(
                 f,
-                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}{}{}, {}{}",
+                "  medium: transmittance {:?}, free flight {:?}, direct light by {:?}{}{}, {}{}{}",
                 m.transmittance,
                 m.free_flight,
                 m.sampling,
@@ -943,6 +954,11 @@ impl fmt::Display for Plan {
                     "collisions forced where nothing lies beyond (no split: no closed form)"
                 } else {
                     "free flight chooses collision or passage"
+                },
+                if m.lights_beyond {
+                    "; the lights' next-event estimate at the surface beyond a segment taken before free flight's choice (weight T)"
+                } else {
+                    ""
                 },
                 if m.collision_mix > 0.0 {
                     format!(

@@ -540,7 +540,7 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
     // The path tracer's resolved choices.
     let plan = (r.integrator == IntegratorKind::Path).then(|| Plan::of(scene));
     format!(
-        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_surface_technique={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} equiangular_falloff={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
+        "{}x{} spp={} max_depth={} seed={} integrator={:?} transmittance={:?} march_step={} medium_sampling={:?} line_sampling={:?} direction_sampling={:?} lit_surface_sampling={:?} lit_surface_technique={:?} lit_sphere_sampling={:?} guiding={:?} medium_split={:?} emitter_equiangular={:?} equiangular_phase={} equiangular_falloff={} lights_beyond={} collision_sampling={:?} sampler={:?} jitter={} shadow_roulette={}",
         r.width,
         r.height,
         r.spp,
@@ -570,6 +570,17 @@ pub fn settings_fingerprint(scene: &Scene) -> String {
             .as_ref()
             .and_then(|p| p.medium.as_ref())
             .is_some_and(|m| m.falloff)
+        {
+            "on"
+        } else {
+            "off"
+        },
+        // Resolved by the plan: "auto" and "on" take the same samples, and where it takes
+        // none (no scattering medium with a closed form, no light) every choice does.
+        if plan
+            .as_ref()
+            .and_then(|p| p.medium.as_ref())
+            .is_some_and(|m| m.lights_beyond)
         {
             "on"
         } else {

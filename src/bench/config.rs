@@ -8,9 +8,9 @@ use crate::SceneDesc;
 use crate::scene::desc::{
     COLLISION_SAMPLING_CHOICES, DIRECTION_SAMPLING_CHOICES, EMITTER_EQUIANGULAR_CHOICES,
     EQUIANGULAR_FALLOFF_CHOICES, EQUIANGULAR_PHASE_CHOICES, GUIDING_CHOICES, JITTER_CHOICES,
-    LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
-    LIT_SURFACE_TECHNIQUE_CHOICES, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, RenderDesc,
-    SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, shadow_roulette_word,
+    LIGHTS_BEYOND_CHOICES, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES,
+    LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES, MEDIUM_SAMPLING_CHOICES,
+    MEDIUM_SPLIT_CHOICES, RenderDesc, SAMPLER_CHOICES, TRANSMITTANCE_CHOICES, shadow_roulette_word,
 };
 
 /// The default baseline: what pbrt-v4's and Mitsuba 3's volumetric path tracers do.
@@ -92,6 +92,7 @@ impl BenchConfig {
                     r.emitter_equiangular = pick(k, v, EMITTER_EQUIANGULAR_CHOICES)?
                 }
                 "equiangular_phase" => r.equiangular_phase = pick(k, v, EQUIANGULAR_PHASE_CHOICES)?,
+                "lights_beyond" => r.lights_beyond = pick(k, v, LIGHTS_BEYOND_CHOICES)?,
                 "equiangular_falloff" => {
                     r.equiangular_falloff = pick(k, v, EQUIANGULAR_FALLOFF_CHOICES)?
                 }
@@ -117,7 +118,7 @@ impl BenchConfig {
                     r.march_step = step;
                 }
                 other => bail!(
-                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, lit_surface_technique, guiding, medium_split, emitter_equiangular, equiangular_phase, equiangular_falloff, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette or march_step"
+                    "unknown key {other:?}: expected transmittance, medium_sampling, line_sampling, direction_sampling, lit_surface_sampling, lit_surface_technique, guiding, medium_split, emitter_equiangular, equiangular_phase, equiangular_falloff, lights_beyond, collision_sampling, sampler, jitter, lit_sphere_sampling, shadow_roulette or march_step"
                 ),
             }
         }

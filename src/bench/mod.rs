@@ -24,6 +24,7 @@
 //! | `emitter_equiangular` | `auto`, `on`, `off` |
 //! | `equiangular_phase` | `auto`, `on`, `off` |
 //! | `equiangular_falloff` | `auto`, `on`, `off` |
+//! | `lights_beyond` | `auto`, `on`, `off` |
 //! | `collision_sampling` | `auto`, `free_flight`, `mixture` |
 //! | `sampler` | `auto`, `independent`, `sobol` |
 //! | `march_step` | metres, > 0 |

@@ -646,6 +646,10 @@ struct Path<'a, 'r> {
     pending: Option<Fork>,
     /// A continuation whose weight waits for the first hit of its ray (footprints).
     deferred: Option<Deferred>,
+    /// The lights' next-event estimate at the surface the current segment reaches was
+    /// already taken (with the segment's transmittance as weight) before its free-flight
+    /// choice: the surface event skips it.
+    lights_done: bool,
     /// The vertex the current ray left connected to the footprints' lit points
     /// (`connect`): the next-event estimation at the ray's hit is weighted against them.
     connected: bool,
@@ -781,6 +785,7 @@ impl<'a, 'r> Path<'a, 'r> {
             cones: Cones::default(),
             pending: None,
             deferred: None,
+            lights_done: false,
             connected: false,
             guide_cdf: None,
             records: None,
@@ -883,6 +888,7 @@ impl<'a, 'r> Path<'a, 'r> {
                         self.prev = f.prev;
                         self.events = f.events;
                         self.connected = false;
+                        self.lights_done = false;
                         // A roulette left for the ended branch's next segment is not this
                         // branch's.
                         self.rr_due = None;
@@ -946,6 +952,7 @@ impl<'a, 'r> Path<'a, 'r> {
     fn through_medium(&mut self, vol: Volume<'a>, sp: Option<SurfacePoint>) -> Next {
         let t_far = sp.map_or(f64::INFINITY, |s| f64::from(s.t));
         let (o, d) = (self.ray.o.as_dvec3(), self.ray.d.as_dvec3());
+        self.lights_done = false;
         self.seg = vol.passage(o, d, t_far);
         if !vol.plan.scatters {
             // Absorption only: the segment's transmittance, no collisions.
@@ -1010,6 +1017,9 @@ impl<'a, 'r> Path<'a, 'r> {
             // closed form; the collision's place from the mixture (place_collision).
             let u = self.rng.f64();
             let p_collide = -(-total).exp_m1();
+            if let Some(s) = sp.as_ref().filter(|_| vol.plan.lights_beyond) {
+                self.lights_before_choice(s, 1.0 - p_collide);
+            }
             if !(u < p_collide) {
                 return Next::Reach;
             }
@@ -1020,14 +1030,26 @@ impl<'a, 'r> Path<'a, 'r> {
             else {
                 return Next::Reach;
             };
+            // The collision branch: the surface's estimate, if taken, was its share.
+            self.lights_done = false;
             self.beta *= ratio as f32;
             self.note(|| format!("collision placed at t={t} (mixture weight {ratio})"));
             t
         } else {
+            let closed = self
+                .seg
+                .and_then(|s| s.tau_total())
+                .filter(|_| vol.plan.free_flight == FreeFlightMethod::ClosedForm);
+            if let Some(total) = closed
+                && let Some(s) = sp.as_ref().filter(|_| vol.plan.lights_beyond)
+            {
+                self.lights_before_choice(s, (-total).exp());
+            }
             let flight = vol.free_flight(self.seg.as_ref(), (o, d, t_far), self.rng);
             let FreeFlight::Scatter { t } = flight else {
                 return Next::Reach;
             };
+            self.lights_done = false;
             t
         };
         if self.events >= self.plan.max_depth {
@@ -2116,6 +2138,7 @@ impl<'a, 'r> Path<'a, 'r> {
             return Next::End;
         }
         let wo = -self.ray.d;
+        let lights_done = std::mem::take(&mut self.lights_done);
         let mixing = if self.last_event_needs_no_mixture() {
             self.aims.clear();
             self.cones.clear();
@@ -2124,11 +2147,45 @@ impl<'a, 'r> Path<'a, 'r> {
         } else {
             self.aim_from(sp.p, Some(sp.ng))
         };
-        self.surface_lights(sp, wo);
+        if !lights_done {
+            self.surface_lights(sp, wo);
+        }
         self.surface_emitters(sp, wo, mixing);
         self.surface_environment(sp, wo, mixing);
         self.connect(Vertex::Surface { sp, wo }, mixing);
         self.continue_from_surface(sp, wo, mixing)
+    }
+
+    /// The lights' next-event estimate at the surface `sp` that the current segment
+    /// reaches with probability `tr` (its transmittance, in closed form), taken before free
+    /// flight chooses between the segment's collision and the surface, with weight `tr`;
+    /// the surface event skips it if the choice reaches the surface (`lights_done`).
+    /// Unbiased: the estimate's expectation is free flight's, T times the surface's
+    /// estimate; what changes is that it no longer depends on the binary choice, whose
+    /// variance (a fraction T (1 - T) of its square) leaves it. The choice itself, and the
+    /// continuations of both branches, stay as they were (`lights_beyond`).
+    #[inline(always)]
+    fn lights_before_choice(&mut self, sp: &SurfacePoint, tr: f64) {
+        // As the surface event: past the last event, or at a black surface, no estimate.
+        if self.events >= self.plan.max_depth {
+            return;
+        }
+        let material = self.scene.materials[sp.material as usize].at(sp.uv);
+        if material.is_black() {
+            return;
+        }
+        self.note(|| {
+            format!(
+                "the lights at the surface beyond, before free flight's choice (weight T = {tr})"
+            )
+        });
+        let beta = self.beta;
+        self.beta *= tr as f32;
+        self.events += 1;
+        self.surface_lights(sp, -self.ray.d);
+        self.events -= 1;
+        self.beta = beta;
+        self.lights_done = true;
     }
 
     /// Whether the surface event just counted is the last (`max_depth`) and its
@@ -2786,6 +2843,7 @@ mod tests {
                     scatters: true,
                     equiangular: Kernel::new(g),
                     falloff: true,
+                    lights_beyond: true,
                     collision_mix: mix,
                 };
                 let vol = Volume { m: &m, plan };

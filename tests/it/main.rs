@@ -19,6 +19,7 @@ mod gltf;
 mod guiding;
 mod interrupt;
 mod jitter;
+mod lights_beyond;
 mod media;
 mod only;
 mod pbr;

@@ -46,12 +46,13 @@ pub use render::{
     DirectionSamplingChoice, EMITTER_EQUIANGULAR_CHOICES, EQUIANGULAR_FALLOFF_CHOICES,
     EQUIANGULAR_PHASE_CHOICES, EmitterEquiangularChoice, EquiangularFalloffChoice,
     EquiangularPhaseChoice, GUIDING_CHOICES, GuidingChoice, IntegratorKind, JITTER_CHOICES,
-    JitterChoice, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES, LIT_SURFACE_SAMPLING_CHOICES,
-    LIT_SURFACE_TECHNIQUE_CHOICES, LightSource, LineSamplingChoice, LitSphereSamplingChoice,
-    LitSurfaceSamplingChoice, LitSurfaceTechniqueChoice, MEDIUM_SAMPLING_CHOICES,
-    MEDIUM_SPLIT_CHOICES, MediumSamplingChoice, MediumSplitChoice, ONLY_TERMS, Only, RenderDesc,
-    SAMPLER_CHOICES, SHADOW_ROULETTE, SamplerChoice, TRANSMITTANCE_CHOICES, TransmittanceChoice,
-    pick, shadow_roulette_ok, shadow_roulette_word,
+    JitterChoice, LIGHTS_BEYOND_CHOICES, LINE_SAMPLING_CHOICES, LIT_SPHERE_SAMPLING_CHOICES,
+    LIT_SURFACE_SAMPLING_CHOICES, LIT_SURFACE_TECHNIQUE_CHOICES, LightSource, LightsBeyondChoice,
+    LineSamplingChoice, LitSphereSamplingChoice, LitSurfaceSamplingChoice,
+    LitSurfaceTechniqueChoice, MEDIUM_SAMPLING_CHOICES, MEDIUM_SPLIT_CHOICES, MediumSamplingChoice,
+    MediumSplitChoice, ONLY_TERMS, Only, RenderDesc, SAMPLER_CHOICES, SHADOW_ROULETTE,
+    SamplerChoice, TRANSMITTANCE_CHOICES, TransmittanceChoice, pick, shadow_roulette_ok,
+    shadow_roulette_word,
 };
 
 /// The whole scene file, validated value by value.

@@ -274,6 +274,27 @@ pub const EQUIANGULAR_PHASE_CHOICES: &[(&str, EquiangularPhaseChoice)] = &[
     ("off", EquiangularPhaseChoice::Off),
 ];
 
+/// Whether a segment through a scattering medium takes the lights' next-event estimate at
+/// the surface beyond it before free flight's choice between its collision and that
+/// surface (integrator::path, `lights_before_choice`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightsBeyondChoice {
+    /// On (where the medium's transmittance has a closed form).
+    Auto,
+    /// The estimate taken with weight T, the segment's transmittance, whichever branch
+    /// the choice then takes; the surface event skips it if reached.
+    On,
+    /// Only the surface event takes it, when free flight reaches the surface (v0.1).
+    Off,
+}
+
+/// The words of `lights_beyond` and what they mean.
+pub const LIGHTS_BEYOND_CHOICES: &[(&str, LightsBeyondChoice)] = &[
+    ("auto", LightsBeyondChoice::Auto),
+    ("on", LightsBeyondChoice::On),
+    ("off", LightsBeyondChoice::Off),
+];
+
 /// The words of `equiangular_falloff` and what they mean.
 pub const EQUIANGULAR_FALLOFF_CHOICES: &[(&str, EquiangularFalloffChoice)] = &[
     ("auto", EquiangularFalloffChoice::Auto),
@@ -316,6 +337,7 @@ pub struct RenderDesc {
     pub emitter_equiangular: EmitterEquiangularChoice,
     pub equiangular_phase: EquiangularPhaseChoice,
     pub equiangular_falloff: EquiangularFalloffChoice,
+    pub lights_beyond: LightsBeyondChoice,
     pub collision_sampling: CollisionSamplingChoice,
     pub sampler: SamplerChoice,
     pub jitter: JitterChoice,
@@ -457,6 +479,7 @@ impl Default for RenderDesc {
             emitter_equiangular: EmitterEquiangularChoice::Auto,
             equiangular_phase: EquiangularPhaseChoice::Auto,
             equiangular_falloff: EquiangularFalloffChoice::Auto,
+            lights_beyond: LightsBeyondChoice::Auto,
             collision_sampling: CollisionSamplingChoice::Auto,
             sampler: SamplerChoice::Auto,
             jitter: JitterChoice::Auto,
@@ -513,6 +536,7 @@ const RENDER_KEYS: &[&str] = &[
     "emitter_equiangular",
     "equiangular_phase",
     "equiangular_falloff",
+    "lights_beyond",
     "collision_sampling",
     "sampler",
     "jitter",
@@ -576,6 +600,7 @@ pub(super) fn read_render(mut t: Table) -> Result<RenderDesc, SceneError> {
             d.equiangular_falloff,
             EQUIANGULAR_FALLOFF_CHOICES,
         )?,
+        lights_beyond: t.choice("lights_beyond", d.lights_beyond, LIGHTS_BEYOND_CHOICES)?,
         collision_sampling: t.choice(
             "collision_sampling",
             d.collision_sampling,
