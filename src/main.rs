@@ -70,7 +70,7 @@ struct BenchArgs {
     /// A configuration NAME:KEY=VALUE,... of the [render] estimator keys (transmittance,
     /// medium_sampling, line_sampling, direction_sampling, lit_surface_sampling,
     /// lit_surface_technique, guiding, medium_split, emitter_equiangular,
-    /// equiangular_phase, equiangular_falloff, collision_sampling, sampler, jitter, lit_sphere_sampling,
+    /// equiangular_phase, equiangular_falloff, lights_beyond, collision_sampling, sampler, jitter, lit_sphere_sampling,
     /// shadow_roulette, march_step); repeat for more. Default: a set per scene.
     #[arg(long = "config", value_name = "NAME:KEY=VALUE,...")]
     configs: Vec<String>,
