@@ -73,8 +73,8 @@ pub struct MediumPlan {
     pub falloff: bool,
     /// A segment that may reach a surface takes the lights' next-event estimate there with
     /// weight T before free flight chooses between its collision and the surface
-    /// (`lights_beyond`; integrator::path). Resolved: true only where the medium scatters
-    /// and its transmittance has a closed form.
+    /// (`lights_beyond`; integrator::path). Resolved: true only where the medium scatters,
+    /// its transmittance has a closed form and there is a light.
     pub lights_beyond: bool,
     /// The share of a collision's place drawn from the lights' equiangular set-ups on its
     /// segment (`collision_sampling`; integrator::path): 0 for free flight's alone.

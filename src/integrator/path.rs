@@ -648,7 +648,8 @@ struct Path<'a, 'r> {
     deferred: Option<Deferred>,
     /// The lights' next-event estimate at the surface the current segment reaches was
     /// already taken (with the segment's transmittance as weight) before its free-flight
-    /// choice: the surface event skips it.
+    /// choice: the surface event skips it. Set by `lights_before_choice`; cleared at each
+    /// segment's start and each fork's, the only ways to a surface event, and by that event.
     lights_done: bool,
     /// The vertex the current ray left connected to the footprints' lit points
     /// (`connect`): the next-event estimation at the ray's hit is weighted against them.
@@ -1009,9 +1010,12 @@ impl<'a, 'r> Path<'a, 'r> {
                 return self.forced_collision(vol, t_far, false);
             }
         }
-        let mixed_total = self.seg.and_then(|s| s.tau_total()).filter(|_| {
-            vol.plan.collision_mix > 0.0 && vol.plan.free_flight == FreeFlightMethod::ClosedForm
-        });
+        // The segment's optical depth where free flight's choice has a closed form.
+        let closed_total = self
+            .seg
+            .and_then(|s| s.tau_total())
+            .filter(|_| vol.plan.free_flight == FreeFlightMethod::ClosedForm);
+        let mixed_total = closed_total.filter(|_| vol.plan.collision_mix > 0.0);
         let t = if let Some(total) = mixed_total {
             // Free flight's choice between a collision and what lies beyond, by the
             // closed form; the collision's place from the mixture (place_collision).
@@ -1030,17 +1034,11 @@ impl<'a, 'r> Path<'a, 'r> {
             else {
                 return Next::Reach;
             };
-            // The collision branch: the surface's estimate, if taken, was its share.
-            self.lights_done = false;
             self.beta *= ratio as f32;
             self.note(|| format!("collision placed at t={t} (mixture weight {ratio})"));
             t
         } else {
-            let closed = self
-                .seg
-                .and_then(|s| s.tau_total())
-                .filter(|_| vol.plan.free_flight == FreeFlightMethod::ClosedForm);
-            if let Some(total) = closed
+            if let Some(total) = closed_total
                 && let Some(s) = sp.as_ref().filter(|_| vol.plan.lights_beyond)
             {
                 self.lights_before_choice(s, (-total).exp());
@@ -1049,7 +1047,6 @@ impl<'a, 'r> Path<'a, 'r> {
             let FreeFlight::Scatter { t } = flight else {
                 return Next::Reach;
             };
-            self.lights_done = false;
             t
         };
         if self.events >= self.plan.max_depth {
@@ -1577,14 +1574,20 @@ impl<'a, 'r> Path<'a, 'r> {
         });
     }
 
+    /// No light-aimed technique, cone or guide distribution at the current vertex.
+    #[inline(always)]
+    fn clear_mixture(&mut self) {
+        self.aims.clear();
+        self.cones.clear();
+        self.guide_cdf = None;
+    }
+
     /// The light-aimed techniques of the mixture at vertex c (a surface's: with its
     /// geometric normal), when the plan mixes: the plan's mixture when some light can be
     /// aimed at from c.
     #[inline(always)]
     fn aim_from(&mut self, c: Vec3, normal: Option<Vec3>) -> Option<&'a DirectionPlan> {
-        self.aims.clear();
-        self.cones.clear();
-        self.guide_cdf = None;
+        self.clear_mixture();
         let dp = self.plan.direction.as_ref()?;
         let lights = &self.scene.lights;
         self.aims.at(
@@ -2140,9 +2143,7 @@ impl<'a, 'r> Path<'a, 'r> {
         let wo = -self.ray.d;
         let lights_done = std::mem::take(&mut self.lights_done);
         let mixing = if self.last_event_needs_no_mixture() {
-            self.aims.clear();
-            self.cones.clear();
-            self.guide_cdf = None;
+            self.clear_mixture();
             None
         } else {
             self.aim_from(sp.p, Some(sp.ng))

@@ -99,26 +99,22 @@ fn across_a_beam_the_falloff_samples_cut_the_variance_and_keep_the_mean() {
 
 #[test]
 fn images_with_the_falloff_samples_equal_those_without() {
-    let mut failures = Vec::new();
-    for (name, spp) in [
-        ("showcase", 192),
-        ("spot", 384),
-        ("bench/three_lights_fog", 192),
-    ] {
-        let scene = |falloff: EquiangularFalloffChoice, seed: u64| {
-            let mut desc = common::example(name, "independent", (40, 30), spp, seed);
-            desc.render.equiangular_falloff = falloff;
-            verity::Scene::build(&desc).unwrap()
-        };
-        let on = common::run(&scene(EquiangularFalloffChoice::On, 41), None);
-        let off = common::run(&scene(EquiangularFalloffChoice::Off, 42), None);
-        failures.extend(common::block_departures(
-            &format!("{name}, equiangular_falloff on against off,"),
-            &common::blocks(&off, 4),
-            &common::blocks(&on, 4),
-            4.5,
-        ));
-    }
+    let failures = common::on_off_departures(
+        "equiangular_falloff",
+        &[
+            ("showcase", 192),
+            ("spot", 384),
+            ("bench/three_lights_fog", 192),
+        ],
+        (41, 42),
+        |desc, on| {
+            desc.render.equiangular_falloff = if on {
+                EquiangularFalloffChoice::On
+            } else {
+                EquiangularFalloffChoice::Off
+            }
+        },
+    );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 

@@ -86,27 +86,17 @@ fn near_a_light_the_phase_product_cuts_the_variance_and_keeps_the_mean() {
 
 #[test]
 fn images_with_the_phase_product_equal_those_without() {
-    let mut failures = Vec::new();
-    for (name, spp) in [
-        ("showcase", 192),
-        ("spot", 384),
-        ("bench/three_lights_fog", 192),
-    ] {
-        let scene = |phase: verity::scene::desc::EquiangularPhaseChoice, seed: u64| {
-            let mut desc = common::example(name, "independent", (40, 30), spp, seed);
-            desc.render.equiangular_phase = phase;
-            verity::Scene::build(&desc).unwrap()
-        };
-        use verity::scene::desc::EquiangularPhaseChoice::{Off, On};
-        let on = common::run(&scene(On, 31), None);
-        let off = common::run(&scene(Off, 32), None);
-        failures.extend(common::block_departures(
-            &format!("{name}, equiangular_phase on against off,"),
-            &common::blocks(&off, 4),
-            &common::blocks(&on, 4),
-            4.5,
-        ));
-    }
+    use verity::scene::desc::EquiangularPhaseChoice::{Off, On};
+    let failures = common::on_off_departures(
+        "equiangular_phase",
+        &[
+            ("showcase", 192),
+            ("spot", 384),
+            ("bench/three_lights_fog", 192),
+        ],
+        (31, 32),
+        |desc, on| desc.render.equiangular_phase = if on { On } else { Off },
+    );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 

@@ -94,26 +94,22 @@ fn the_floors_light_no_longer_depends_on_free_flights_choice() {
 
 #[test]
 fn images_with_the_lights_beyond_equal_those_without() {
-    let mut failures = Vec::new();
-    for (name, spp) in [
-        ("bench/three_lights_fog", 192),
-        ("showcase", 192),
-        ("bench/point_uniform_fog", 128),
-    ] {
-        let scene = |lights_beyond: LightsBeyondChoice, seed: u64| {
-            let mut desc = common::example(name, "independent", (40, 30), spp, seed);
-            desc.render.lights_beyond = lights_beyond;
-            verity::Scene::build(&desc).unwrap()
-        };
-        let on = common::run(&scene(LightsBeyondChoice::On, 51), None);
-        let off = common::run(&scene(LightsBeyondChoice::Off, 52), None);
-        failures.extend(common::block_departures(
-            &format!("{name}, lights_beyond on against off,"),
-            &common::blocks(&off, 4),
-            &common::blocks(&on, 4),
-            4.5,
-        ));
-    }
+    let failures = common::on_off_departures(
+        "lights_beyond",
+        &[
+            ("bench/three_lights_fog", 192),
+            ("showcase", 192),
+            ("bench/point_uniform_fog", 128),
+        ],
+        (51, 52),
+        |desc, on| {
+            desc.render.lights_beyond = if on {
+                LightsBeyondChoice::On
+            } else {
+                LightsBeyondChoice::Off
+            }
+        },
+    );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 

@@ -274,6 +274,35 @@ pub fn block_departures(
     out
 }
 
+/// Where the project's scenes `scenes` ((name, spp)) render differently with a technique
+/// on and off: each at 40x30 with independent numbers, `set(desc, on)` choosing the
+/// technique, on with seed `seeds.0` and off with `seeds.1`, compared block by block
+/// ([`blocks`], 4 x 4) at 4.5 standard deviations; lines begin "NAME, `what` on against
+/// off,". Empty where every image agrees.
+pub fn on_off_departures(
+    what: &str,
+    scenes: &[(&str, u32)],
+    seeds: (u64, u64),
+    set: impl Fn(&mut SceneDesc, bool),
+) -> Vec<String> {
+    let mut failures = Vec::new();
+    for &(name, spp) in scenes {
+        let render = |on: bool, seed: u64| {
+            let mut desc = example(name, "independent", (40, 30), spp, seed);
+            set(&mut desc, on);
+            run(&Scene::build(&desc).unwrap(), None)
+        };
+        let (on, off) = (render(true, seeds.0), render(false, seeds.1));
+        failures.extend(block_departures(
+            &format!("{name}, {what} on against off,"),
+            &blocks(&off, 4),
+            &blocks(&on, 4),
+            4.5,
+        ));
+    }
+    failures
+}
+
 /// Per block of an nb x nb grid (and last, for the whole image): the mean of channel 0 and
 /// the variance of that mean, from the film's per-pixel variance of the mean.
 pub fn blocks(r: &RenderResult, nb: usize) -> Vec<(f64, f64)> {
