@@ -92,6 +92,12 @@ struct BenchArgs {
     /// The largest level, samples per pixel.
     #[arg(long, value_name = "N", default_value_t = 1 << 16)]
     max_spp: u64,
+    /// After the levels, this many rounds in which every configuration renders about half
+    /// a second of further samples in turn; the summary then adds each one's median time per
+    /// sample and the time to the target at it, which a machine whose speed drifts during
+    /// the run does not skew (0: none).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    cost_rounds: usize,
     /// Image width (overrides each scene's [render] width).
     #[arg(long, value_name = "W")]
     width: Option<u32>,
@@ -823,6 +829,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         baseline: a.baseline.clone(),
         target_rmse: a.target_rmse,
         verbose: !a.quiet,
+        cost_rounds: a.cost_rounds,
     };
     let interrupted = AtomicBool::new(false);
     let mut runs = Vec::new();

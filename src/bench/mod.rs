@@ -42,6 +42,16 @@
 //! levels around the last crossing; beyond the measured range it is extrapolated with the
 //! Monte Carlo rate (time ~ error^-2) and marked so.
 //!
+//! The levels' wall times are taken where they fall in the run: a configuration that
+//! reaches the target in few samples does so in its first seconds, one that needs many near
+//! the end, and a shared machine's speed can move by a third in between. `--cost-rounds N`
+//! adds a measurement that such drift does not skew ([`run::Cost`]): after the levels, N
+//! rounds in which every configuration renders about half a second of further samples in
+//! turn (every other round in the opposite order). The summary then gives each one's time
+//! to the target at its cost per sample, the median of its ratios to the baseline's round by
+//! round times the baseline's median: the errors at each level are fixed by the seeds, so
+//! only the cost is measured, and it is measured side by side.
+//!
 //! | file | what |
 //! |---|---|
 //! | `config.rs` | the configurations: `--config NAME:KEY=VALUE,...` and the default set per scene |

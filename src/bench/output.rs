@@ -23,11 +23,23 @@ pub fn markdown(runs: &[SceneRun]) -> String {
             "Target RMSE {:.3e} (corrected for the reference's noise); baseline `{}`.\n",
             r.target_rmse, r.baseline
         );
-        let _ = writeln!(
-            s,
-            "| configuration | keys | last level | Mrays/s | seconds to target | speed-up |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|");
+        // With the cost rounds: three more columns.
+        let rounds = r
+            .runs
+            .iter()
+            .filter_map(|run| run.cost.as_ref())
+            .map(|c| c.rounds.len())
+            .max();
+        let _ = match rounds {
+            None => writeln!(
+                s,
+                "| configuration | keys | last level | Mrays/s | seconds to target | speed-up |\n|---|---|---|---|---|---|"
+            ),
+            Some(n) => writeln!(
+                s,
+                "| configuration | keys | last level | Mrays/s | seconds to target | speed-up | us per sample (median of {n} rounds) | seconds to target at that cost | speed-up at that cost |\n|---|---|---|---|---|---|---|---|---|"
+            ),
+        };
         for (run, row) in r.runs.iter().zip(&r.summary) {
             let last = run.points.last();
             let level = last.map_or("-".into(), |p| {
@@ -44,15 +56,37 @@ pub fn markdown(runs: &[SceneRun]) -> String {
                 None => "not reached".into(),
             };
             let speedup = row.speedup.map_or("-".into(), |x| format!("{x:.2}x"));
+            let costs = match (rounds, &run.cost) {
+                (None, _) => String::new(),
+                (Some(_), None) => " - | - | - |".into(),
+                (Some(_), Some(c)) => format!(
+                    " {:.3} | {} | {} |",
+                    c.seconds_per_sample * 1e6,
+                    row.seconds_to_target_at_cost
+                        .map_or("not reached".into(), |t| {
+                            format!("{t:.3}{}", if row.extrapolated { " (extrap.)" } else { "" })
+                        }),
+                    row.speedup_at_cost
+                        .map_or("-".into(), |x| format!("{x:.2}x"))
+                ),
+            };
             let _ = writeln!(
                 s,
-                "| `{}` | {} | {} | {} | {} | {} |",
+                "| `{}` | {} | {} | {} | {} | {} |{costs}",
                 row.config,
                 run.config.describe(),
                 level,
                 mrays,
                 time,
                 speedup
+            );
+        }
+        if rounds.is_some() {
+            let _ = writeln!(
+                s,
+                "\nAt that cost: each configuration's seconds per sample taken as the median of its \
+                 ratios to the baseline's in the same round, times the baseline's median, and its \
+                 levels' samples at it (the errors at each level do not depend on the machine)."
             );
         }
         let _ = writeln!(s);

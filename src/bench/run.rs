@@ -42,6 +42,28 @@ pub struct BenchOptions {
     pub target_rmse: Option<f64>,
     /// Print a line per level on stderr.
     pub verbose: bool,
+    /// Rounds of the cost measurement after the levels (0: none; [`Cost`]).
+    pub cost_rounds: usize,
+}
+
+/// Seconds of each configuration's render in a round of the cost measurement (from the
+/// levels' mean cost per sample, at least one sample per pixel).
+pub const COST_ROUND_SECONDS: f64 = 0.5;
+
+/// A configuration's time per sample, measured apart from the levels: in each round every
+/// configuration renders about [`COST_ROUND_SECONDS`] of further samples, one after the
+/// other (in the opposite order in every other round), so that a change of the machine's
+/// speed within a run touches every configuration alike. The levels' own times cannot do
+/// that: a configuration that reaches the target early does so in the first seconds of the
+/// run, one that needs many samples near its end, and a shared machine's speed moves by a
+/// third within minutes (docs/PERFORMANCE.md, twenty-first session).
+#[derive(Clone, Debug, Serialize)]
+pub struct Cost {
+    /// The median over the rounds, wall seconds per sample (the render's threads, all
+    /// pixels: a sample is one pixel's).
+    pub seconds_per_sample: f64,
+    /// Each round's.
+    pub rounds: Vec<f64>,
 }
 
 /// One level of one configuration.
@@ -65,6 +87,8 @@ pub struct ConfigRun {
     /// What the plan resolved its keys to.
     pub plan: String,
     pub points: Vec<BenchPoint>,
+    /// With `cost_rounds`: its time per sample, measured in rounds beside the others.
+    pub cost: Option<Cost>,
 }
 
 /// A scene's benchmark.
@@ -196,6 +220,7 @@ pub fn run_scene(
             config: c.clone(),
             plan: plan.clone(),
             points: Vec::new(),
+            cost: None,
         })
         .collect();
     let mut totals = vec![(0.0f64, 0u64); configs.len()];
@@ -250,6 +275,10 @@ pub fn run_scene(
         spp *= 2;
     }
 
+    if opts.cost_rounds > 0 && !interrupted.load(Ordering::Relaxed) {
+        measure_costs(name, &scenes, &mut runs, opts, &ctl, interrupted);
+    }
+
     // The summary.
     let baseline = match &opts.baseline {
         Some(b) => {
@@ -282,4 +311,177 @@ pub fn run_scene(
         runs,
         summary,
     })
+}
+
+/// The cost rounds ([`Cost`]): each configuration renders samples past its last level (so
+/// none repeats a level's), about [`COST_ROUND_SECONDS`] per round at its levels' mean
+/// cost, the configurations in turn, every other round in the opposite order.
+fn measure_costs(
+    name: &str,
+    scenes: &[(Scene, String)],
+    runs: &mut [ConfigRun],
+    opts: &BenchOptions,
+    ctl: &RenderControl,
+    interrupted: &AtomicBool,
+) {
+    let pixels = |scene: &Scene| u64::from(scene.render.width) * u64::from(scene.render.height);
+    // Per configuration: the next sample index and the samples per pixel of a round.
+    let mut plan: Vec<Option<(u64, u64)>> = runs
+        .iter()
+        .zip(scenes)
+        .map(|(run, (scene, _))| {
+            let last = run.points.last()?;
+            let per_sample = last.seconds / last.samples.max(1) as f64;
+            let spp = (COST_ROUND_SECONDS / (per_sample * pixels(scene) as f64)).ceil();
+            let spp = if spp.is_finite() {
+                spp.clamp(1.0, 1e9) as u64
+            } else {
+                1
+            };
+            Some((last.spp, spp))
+        })
+        .collect();
+    let mut measured: Vec<Vec<f64>> = vec![Vec::new(); runs.len()];
+    for round in 0..opts.cost_rounds {
+        let order: Vec<usize> = if round % 2 == 0 {
+            (0..runs.len()).collect()
+        } else {
+            (0..runs.len()).rev().collect()
+        };
+        for k in order {
+            if interrupted.load(Ordering::Relaxed) {
+                return;
+            }
+            let Some((start, spp)) = plan[k] else {
+                continue;
+            };
+            let scene = &scenes[k].0;
+            let t = Instant::now();
+            let r = render_with(
+                scene,
+                &RenderOptions {
+                    threads: opts.threads,
+                    samples: start..start + spp,
+                    progress: false,
+                    time_limit: None,
+                },
+                ctl,
+                interrupted,
+            );
+            let seconds = t.elapsed().as_secs_f64();
+            if r.stats.stopped_early {
+                return;
+            }
+            let per_sample = seconds / (spp * pixels(scene)) as f64;
+            measured[k].push(per_sample);
+            plan[k] = Some((start + spp, spp));
+            if opts.verbose {
+                eprintln!(
+                    "{name}: {:<28} cost round {} {:>6} spp {:>8.3} s  {:.3} us/sample",
+                    runs[k].config.name,
+                    round + 1,
+                    spp,
+                    seconds,
+                    per_sample * 1e6
+                );
+            }
+        }
+    }
+    for (run, m) in runs.iter_mut().zip(measured) {
+        if !m.is_empty() {
+            run.cost = Some(Cost {
+                seconds_per_sample: median(&m),
+                rounds: m,
+            });
+        }
+    }
+}
+
+/// The median (the mean of the middle two for an even count); NaN for none.
+pub(super) fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match s.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => s[n / 2],
+        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point light in fog over a floor, 24x16: a bench in a fraction of a second.
+    fn small() -> SceneDesc {
+        let text = r#"
+[render]
+width = 24
+height = 16
+max_depth = 2
+seed = 5
+[camera]
+eye = [0.0, 1.0, 4.0]
+target = [0.0, 0.5, 0.0]
+[[material]]
+name = "floor"
+albedo = 0.5
+[[object]]
+shape = "plane"
+material = "floor"
+scale = 4.0
+[[light]]
+kind = "point"
+position = [0.0, 1.0, 0.0]
+intensity = 2.0
+[medium]
+density = 0.2
+albedo = 0.8
+"#;
+        SceneDesc::parse(
+            std::path::Path::new("small.toml"),
+            std::path::Path::new(""),
+            text,
+        )
+        .expect("the test scene")
+    }
+
+    #[test]
+    fn cost_rounds_time_every_configuration_and_leave_the_curves_alone() {
+        let desc = small();
+        let configs = [
+            BenchConfig::new("auto", &[]),
+            BenchConfig::parse("bsdf:direction_sampling=bsdf").unwrap(),
+        ];
+        let opts = |cost_rounds| BenchOptions {
+            threads: Some(1),
+            max_seconds: 0.05,
+            max_spp: 8,
+            reference: ReferenceSource::Render { spp: 16 },
+            baseline: Some("bsdf".into()),
+            target_rmse: None,
+            verbose: false,
+            cost_rounds,
+        };
+        let stop = AtomicBool::new(false);
+        let plain = run_scene("small", &desc, &configs, &opts(0), &stop).unwrap();
+        let timed = run_scene("small", &desc, &configs, &opts(3), &stop).unwrap();
+        for (a, b) in plain.runs.iter().zip(&timed.runs) {
+            assert!(a.cost.is_none());
+            let c = b.cost.as_ref().expect("measured");
+            assert_eq!(c.rounds.len(), 3);
+            assert!(c.rounds.iter().all(|&s| s > 0.0 && s.is_finite()));
+            assert_eq!(c.seconds_per_sample, median(&c.rounds));
+            // The levels' errors are the same: the rounds render samples past them.
+            let errs = |r: &ConfigRun| r.points.iter().map(|p| p.rmse).collect::<Vec<_>>();
+            assert_eq!(errs(a), errs(b));
+        }
+        for (row, plain_row) in timed.summary.iter().zip(&plain.summary) {
+            assert!(row.seconds_to_target_at_cost.is_some_and(|t| t > 0.0));
+            assert!(plain_row.seconds_to_target_at_cost.is_none());
+        }
+        assert_eq!(timed.summary[1].speedup_at_cost, Some(1.0));
+        let md = crate::bench::markdown(std::slice::from_ref(&timed));
+        assert!(md.contains("median of 3 rounds"), "{md}");
+    }
 }
