@@ -97,10 +97,16 @@ pub struct SegmentView {
     n1: DVec3,
     /// e x n1.
     n2: DVec3,
-    /// The polar angle (from e) of b, the smaller of the two.
-    beta_b: f64,
+    /// The polar angle (from e) of b, the smaller of the two, as the point (x, y) = (len -
+    /// delta, h) whose angle it is: the sampler alone takes the angle, and most views
+    /// serve only densities.
+    beta_b_at: (f64, f64),
     /// beta_a - beta_b: the angle the segment subtends at c, in (0, pi).
     span: f64,
+    /// cos beta_b and cos beta_a (the larger and the smaller): the arc's range of e . w,
+    /// which [`SegmentView::pdf`] tests without an angle.
+    cos_b: f64,
+    cos_a: f64,
 }
 
 impl SegmentView {
@@ -124,13 +130,17 @@ impl SegmentView {
         let n2 = e.cross(n1);
         let (va, vb) = (a - c, b - c);
         let span = atan2(va.cross(vb).length(), va.dot(vb));
-        let beta_b = atan2(h, len - delta);
+        // cos beta at the ends: e . (a - c) / |a - c| and e . (b - c) / |b - c|.
+        let cos_a = -delta / va.length();
+        let cos_b = (len - delta) / vb.length();
         (span > 0.0 && span.is_finite()).then_some(SegmentView {
             e,
             n1,
             n2,
-            beta_b,
+            beta_b_at: (len - delta, h),
             span,
+            cos_b,
+            cos_a,
         })
     }
 
@@ -138,7 +148,7 @@ impl SegmentView {
     /// side of the arc's plane: its two halves are each uniform).
     #[inline]
     pub fn sample(&self, u1: f64, u2: f64, u3: f64) -> DVec3 {
-        let beta = self.beta_b + (u1 * 2.0).fract() * self.span;
+        let beta = self.beta_b() + (u1 * 2.0).fract() * self.span;
         let x = u2 * u3;
         let phi = if u1 < 0.5 { PI * x } else { -PI * x };
         let (sin_b, cos_b) = beta.sin_cos();
@@ -146,14 +156,21 @@ impl SegmentView {
         (self.e * cos_b + (self.n1 * cos_p + self.n2 * sin_p) * sin_b).normalize()
     }
 
+    /// The polar angle of b.
+    #[inline]
+    fn beta_b(&self) -> f64 {
+        atan2(self.beta_b_at.1, self.beta_b_at.0)
+    }
+
     /// The density per steradian of [`SegmentView::sample`] at the unit direction w.
     #[inline]
     pub fn pdf(&self, w: DVec3) -> f64 {
-        let sin_b = self.e.cross(w).length();
-        let beta = atan2(sin_b, self.e.dot(w));
-        if !(beta >= self.beta_b && beta <= self.beta_b + self.span) {
+        // beta in [beta_b, beta_b + span], by its cosine (decreasing in beta on [0, pi]).
+        let cos = self.e.dot(w);
+        if !(cos <= self.cos_b && cos >= self.cos_a) {
             return 0.0;
         }
+        let sin_b = self.e.cross(w).length();
         let phi = atan2(w.dot(self.n2), w.dot(self.n1)).abs();
         if phi >= PI {
             return 0.0;
@@ -783,8 +800,8 @@ mod tests {
             let (nb, np) = (800, 4000);
             let mut sum = 0.0;
             for i in 0..nb {
-                let b0 = v.beta_b + v.span * i as f64 / nb as f64;
-                let b1 = v.beta_b + v.span * (i + 1) as f64 / nb as f64;
+                let b0 = v.beta_b() + v.span * i as f64 / nb as f64;
+                let b1 = v.beta_b() + v.span * (i + 1) as f64 / nb as f64;
                 let beta = 0.5 * (b0 + b1);
                 let band = b0.cos() - b1.cos();
                 for j in 0..np {
@@ -805,7 +822,7 @@ mod tests {
             for _ in 0..10_000 {
                 let w = uniform_sphere(r.f64(), r.f64());
                 let beta = v.e.cross(w).length().atan2(v.e.dot(w));
-                if beta < v.beta_b || beta > v.beta_b + v.span {
+                if beta < v.beta_b() || beta > v.beta_b() + v.span {
                     outside += v.pdf(w);
                 }
             }
@@ -830,7 +847,7 @@ mod tests {
                 let x = phi.abs();
                 let half = x * (1.0 + (PI / x).ln()) / (2.0 * PI);
                 let cdf = if phi < 0.0 { 0.5 - half } else { 0.5 + half };
-                let bi = (((beta - v.beta_b) / v.span * nb as f64) as usize).min(nb - 1);
+                let bi = (((beta - v.beta_b()) / v.span * nb as f64) as usize).min(nb - 1);
                 let bj = ((cdf * np as f64) as usize).min(np - 1);
                 counts[bi * np + bj] += 1;
             }
