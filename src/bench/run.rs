@@ -326,7 +326,7 @@ fn measure_costs(
 ) {
     let pixels = |scene: &Scene| u64::from(scene.render.width) * u64::from(scene.render.height);
     // Per configuration: the next sample index and the samples per pixel of a round.
-    let mut plan: Vec<Option<(u64, u64)>> = runs
+    let mut next: Vec<Option<(u64, u64)>> = runs
         .iter()
         .zip(scenes)
         .map(|(run, (scene, _))| {
@@ -352,7 +352,7 @@ fn measure_costs(
             if interrupted.load(Ordering::Relaxed) {
                 return;
             }
-            let Some((start, spp)) = plan[k] else {
+            let Some((start, spp)) = next[k] else {
                 continue;
             };
             let scene = &scenes[k].0;
@@ -374,7 +374,7 @@ fn measure_costs(
             }
             let per_sample = seconds / (spp * pixels(scene)) as f64;
             measured[k].push(per_sample);
-            plan[k] = Some((start + spp, spp));
+            next[k] = Some((start + spp, spp));
             if opts.verbose {
                 eprintln!(
                     "{name}: {:<28} cost round {} {:>6} spp {:>8.3} s  {:.3} us/sample",
