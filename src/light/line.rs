@@ -46,16 +46,24 @@ pub enum LineSampling {
 /// Points on a segment for the light scattered along one ray: pdf per metre
 /// proportional to 1 / h(s), h(s) = sqrt(h0^2 + k^2 (s - s_star)^2) the distance of the
 /// point y(s) from the ray's line (k the sine of the angle between the lines).
-/// `s = s_star + (h0 / k) sinh(x)`, x uniform between the images of 0 and the length.
+/// `s = s_star + (h0 / k) sinh(x)`, x uniform between the images x0 = asinh(A) of 0 and
+/// x0 + span of the length. x0 itself is never taken: since s_star + (h0 / k) A = 0, with
+/// w = x - x0 and m = e^w - 1,
+/// s = (h0 / 2k) m (e^x0 m + 2 cosh x0) / (1 + m),
+/// a sum of positive terms (e^x0 = cosh x0 + A written as 1 / (cosh x0 - A) where A < 0),
+/// so the set-up needs one asinh (of the span's sinh), the sampler one expm1, and neither
+/// cancels: not near the pole, not past it, not for a ray nearly parallel to the segment.
 #[derive(Clone, Copy, Debug)]
 pub struct TowardRay {
     len: f64,
     s_star: f64,
     h0: f64,
     k: f64,
-    /// asinh(k (0 - s_star) / h0) and its span to the other end; span 0 means uniform in
-    /// length (the ray parallel to the segment: h is constant).
-    x0: f64,
+    /// (h0 / 2k) e^x0 and (h0 / k) cosh x0.
+    grow: f64,
+    two_cosh: f64,
+    /// asinh(k (len - s_star) / h0) - x0; 0 means uniform in length (the ray parallel to
+    /// the segment: h is constant).
     span: f64,
 }
 
@@ -66,8 +74,8 @@ impl TowardRay {
         if self.span == 0.0 {
             return (u * self.len, 1.0 / self.len);
         }
-        let x = self.x0 + u * self.span;
-        let s = (self.s_star + self.h0 / self.k * x.sinh()).clamp(0.0, self.len);
+        let m = (u * self.span).exp_m1();
+        let s = (m * (self.grow * m + self.two_cosh) / (1.0 + m)).min(self.len);
         (s, self.pdf(s))
     }
 
@@ -117,7 +125,8 @@ impl LineLight {
             s_star: 0.0,
             h0: 0.0,
             k: 0.0,
-            x0: 0.0,
+            grow: 0.0,
+            two_cosh: 0.0,
             span: 0.0,
         };
         if !(k > 1e-12) {
@@ -125,19 +134,36 @@ impl LineLight {
         }
         let s_star = -m.dot(kv) / (k * k);
         let h0 = (m.cross(kv).length() / k).max(floor);
-        let x0 = asinh(k * (0.0 - s_star) / h0);
-        let span = asinh(k * (len - s_star) / h0) - x0;
+        // The ends' images A < B (|k s_star| <= |a - o|, so |A|, |B| <= 2e9: no overflow),
+        // and sinh(asinh B - asinh A) = B cosh_a - A cosh_b, written without cancellation
+        // where A and B have the same sign.
+        let (ea, eb) = (k * (0.0 - s_star) / h0, k * (len - s_star) / h0);
+        let (cosh_a, cosh_b) = ((1.0 + ea * ea).sqrt(), (1.0 + eb * eb).sqrt());
+        let sinh_span = if ea < 0.0 && eb > 0.0 {
+            eb * cosh_a - ea * cosh_b
+        } else {
+            (k * len / h0) * (eb + ea) / (eb * cosh_a + ea * cosh_b)
+        };
+        let span = asinh(sinh_span);
         // Nearly parallel (h varies by less than a part in 1e9 along the segment), or a
         // degenerate span: uniform in length.
-        if !(span > 1e-9 && span.is_finite() && x0.is_finite()) {
+        if !(span > 1e-9 && span.is_finite()) {
             return Some(uniform);
         }
+        // e^x0 = cosh_a + A, written as 1 / (cosh_a - A) where it would cancel.
+        let e_x0 = if ea < 0.0 {
+            1.0 / (cosh_a - ea)
+        } else {
+            cosh_a + ea
+        };
+        let scale = h0 / (2.0 * k);
         Some(TowardRay {
             len,
             s_star,
             h0,
             k,
-            x0,
+            grow: scale * e_x0,
+            two_cosh: 2.0 * scale * cosh_a,
             span,
         })
     }
@@ -293,7 +319,7 @@ mod tests {
             let n = 200_000;
             for _ in 0..n {
                 let (s, pdf) = tr.sample(r.f64());
-                assert!((0.0..=len).contains(&s));
+                assert!((0.0..=len).contains(&s), "{s} {tr:?}");
                 assert!((pdf - tr.pdf(s)).abs() <= 1e-9 * pdf);
                 counts[((s / len * nb as f64) as usize).min(nb - 1)] += 1;
             }
@@ -307,6 +333,49 @@ mod tests {
                 .sum();
             // 49 degrees of freedom: the 1e-4 tail is at about 95.
             assert!(chi2 < 95.0, "ray {o} {d}: chi2 {chi2}");
+        }
+    }
+
+    /// The set-up's one asinh and the sampler's one exp against the definition, x uniform
+    /// between asinh(A) and asinh(B) and s = s_star + (h0 / k) sinh(x), in std's functions,
+    /// over rays of every kind: near the segment, far from it, nearly parallel to it, with
+    /// the pole inside and far outside the segment.
+    #[test]
+    fn toward_ray_matches_its_definition() {
+        let l = light();
+        let (a, b) = (l.a.as_dvec3(), l.b.as_dvec3());
+        let mut r = SampleRng::new(8, 1, 0);
+        for i in 0..20_000 {
+            let scale = (r.f64() * 16.0 - 8.0).exp2();
+            let o = DVec3::new(r.f64() - 0.5, r.f64() - 0.5, r.f64() - 0.5) * 8.0 * scale;
+            let d = if i % 4 == 0 {
+                // Nearly parallel to the segment.
+                ((b - a).normalize() + DVec3::new(r.f64(), r.f64(), r.f64()) * 1e-6).normalize()
+            } else {
+                DVec3::new(r.f64() - 0.5, r.f64() - 0.5, r.f64() - 0.5).normalize()
+            };
+            let tr = l.toward_ray(o, d).unwrap();
+            if tr.span == 0.0 {
+                continue;
+            }
+            let x0 = (-tr.k * tr.s_star / tr.h0).asinh();
+            let x1 = (tr.k * (tr.len - tr.s_star) / tr.h0).asinh();
+            let tol = 1e-12 * (tr.len + tr.s_star.abs()) * x0.abs().max(x1.abs()).max(1.0);
+            assert!(
+                ((x1 - x0) - tr.span).abs() <= 1e-10 * tr.span + 1e-14 * x0.abs().max(x1.abs()),
+                "span {} vs {} for {o} {d}",
+                tr.span,
+                x1 - x0
+            );
+            for u in [0.0, 0.1, 0.5, 0.9, 1.0] {
+                let want =
+                    (tr.s_star + tr.h0 / tr.k * (x0 + u * (x1 - x0)).sinh()).clamp(0.0, tr.len);
+                let (got, _) = tr.sample(u);
+                assert!(
+                    (got - want).abs() <= tol,
+                    "u {u}: s {got} vs {want} for {o} {d} ({tr:?})"
+                );
+            }
         }
     }
 
