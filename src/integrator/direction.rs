@@ -49,7 +49,7 @@ use std::f64::consts::PI;
 use glam::DVec3;
 
 use crate::light::Light;
-use crate::math::elementary::{asinh, atan2};
+use crate::math::elementary::atan2;
 
 /// The fraction of continuations drawn by the BSDF or phase function in a mixture.
 pub const BSDF_FRACTION: f64 = 0.5;
@@ -113,6 +113,14 @@ impl SegmentView {
     /// The view of the segment [a, b] from c; None when c is on the segment's line (the
     /// segment is seen edge-on: a set of vertices of measure zero).
     pub fn new(c: DVec3, a: DVec3, b: DVec3) -> Option<SegmentView> {
+        Self::with_integral(c, a, b).map(|(view, _)| view)
+    }
+
+    /// [`SegmentView::new`] and the integral of 1 / |c - y| over the segment's points y
+    /// (the line light's potential at c), from the same distances: asinh((len - delta) /
+    /// h) - asinh(-delta / h) = ln(((len - delta) + |b - c|) / (|a - c| - delta)), each of
+    /// the two sums written as h^2 over its conjugate where it would cancel.
+    pub fn with_integral(c: DVec3, a: DVec3, b: DVec3) -> Option<(SegmentView, f64)> {
         let ab = b - a;
         let len = ab.length();
         if !(len > 0.0) {
@@ -131,17 +139,33 @@ impl SegmentView {
         let (va, vb) = (a - c, b - c);
         let span = atan2(va.cross(vb).length(), va.dot(vb));
         // cos beta at the ends: e . (a - c) / |a - c| and e . (b - c) / |b - c|.
-        let cos_a = -delta / va.length();
-        let cos_b = (len - delta) / vb.length();
-        (span > 0.0 && span.is_finite()).then_some(SegmentView {
-            e,
-            n1,
-            n2,
-            beta_b_at: (len - delta, h),
-            span,
-            cos_b,
-            cos_a,
-        })
+        let (ra, rb) = (va.length(), vb.length());
+        let cos_a = -delta / ra;
+        let cos_b = (len - delta) / rb;
+        let to_b = len - delta;
+        let up = if to_b >= 0.0 {
+            to_b + rb
+        } else {
+            h * h / (rb - to_b)
+        };
+        let down = if delta <= 0.0 {
+            ra - delta
+        } else {
+            h * h / (ra + delta)
+        };
+        let integral = (up / down).ln();
+        (span > 0.0 && span.is_finite()).then_some((
+            SegmentView {
+                e,
+                n1,
+                n2,
+                beta_b_at: (to_b, h),
+                span,
+                cos_b,
+                cos_a,
+            },
+            integral,
+        ))
     }
 
     /// A direction from the arc density, from three uniforms (u1 gives both beta and the
@@ -631,14 +655,12 @@ fn aim_at(c: DVec3, light: &Light, reach: f64) -> Option<(Aim, f64)> {
         Light::Directional(_) => None,
         Light::Line(l) => {
             let (a, b) = (l.a.as_dvec3(), l.b.as_dvec3());
-            let view = SegmentView::new(c, a, b)?;
-            let len = (b - a).length();
             // The integral of 1 / |c - y(s)| ds over the segment.
-            let e = (b - a) / len;
-            let delta = (c - a).dot(e);
-            let h = ((c - a) - e * delta).length();
-            let integral = asinh((len - delta) / h) - asinh(-delta / h);
-            Some((Aim::Segment(view), mean(l.intensity) / len * integral))
+            let (view, integral) = SegmentView::with_integral(c, a, b)?;
+            Some((
+                Aim::Segment(view),
+                mean(l.intensity) / (b - a).length() * integral,
+            ))
         }
     }
 }
@@ -855,6 +877,33 @@ mod tests {
             let chi2: f64 = counts.iter().map(|&k| (k as f64 - e).powi(2) / e).sum();
             // 159 degrees of freedom.
             assert!(chi2 < 230.0, "c {c}: chi2 {chi2}");
+        }
+    }
+
+    /// The line light's potential from the view's distances against its definition in
+    /// std's asinh, from vertices near the segment, beside it, far beyond each end and
+    /// far away.
+    #[test]
+    fn segment_integral_matches_its_definition() {
+        let (a, b) = (DVec3::new(-1.0, 0.2, 0.0), DVec3::new(1.5, -0.3, 0.4));
+        let mut r = SampleRng::new(9, 0, 0);
+        for _ in 0..20_000 {
+            let scale = (r.f64() * 24.0 - 12.0).exp2();
+            let c = a.lerp(b, r.f64() * 3.0 - 1.0)
+                + DVec3::new(r.f64() - 0.5, r.f64() - 0.5, r.f64() - 0.5) * scale;
+            let Some((_, integral)) = SegmentView::with_integral(c, a, b) else {
+                continue;
+            };
+            let len = (b - a).length();
+            let e = (b - a) / len;
+            let delta = (c - a).dot(e);
+            let h = ((c - a) - e * delta).length();
+            let want = ((len - delta) / h).asinh() - (-delta / h).asinh();
+            let scale = ((len - delta) / h).abs().max((delta / h).abs()).max(1.0);
+            assert!(
+                (integral - want).abs() <= 1e-12 * want + 1e-15 * scale,
+                "c {c}: {integral} vs {want}"
+            );
         }
     }
 
