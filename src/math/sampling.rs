@@ -5,6 +5,7 @@
 
 use std::f32::consts::{FRAC_1_PI, PI};
 
+use crate::math::elementary::atan2;
 use glam::Vec3;
 
 /// Uniform on the unit sphere; pdf 1 / (4 pi).
@@ -142,10 +143,14 @@ pub fn ggx_ndf_pdf(h: Vec3, alpha: f32) -> f32 {
 pub fn inverse_square(h: f64, delta: f64, s0: f64, s1: f64, u: f64) -> (f64, f64) {
     debug_assert!(s1 >= s0);
     let len = s1 - s0;
-    if let Some((theta_a, theta_b)) = inverse_square_angles(h, delta, s0, s1) {
-        let theta = theta_a + u * (theta_b - theta_a);
-        let s = (delta + h * theta.tan()).clamp(s0, s1);
-        (s, inverse_square_pdf_with(h, delta, theta_b - theta_a, s))
+    if let Some(span) = inverse_square_span(h, delta, s0, s1) {
+        // theta = theta_0 + u span; with a = s0 - delta and tan_u = tan(u span),
+        // s - s0 = h (tan theta - tan theta_0) = (h^2 + a^2) tan_u / (h - a tan_u), whose
+        // denominator stays positive while theta < pi / 2.
+        let tan_u = (u * span).tan();
+        let a = s0 - delta;
+        let s = (s0 + (h * h + a * a) * tan_u / (h - a * tan_u)).clamp(s0, s1);
+        (s, inverse_square_pdf_with(h, delta, span, s))
     } else {
         (s0 + u * len, 1.0 / len)
     }
@@ -154,8 +159,8 @@ pub fn inverse_square(h: f64, delta: f64, s0: f64, s1: f64, u: f64) -> (f64, f64
 /// The pdf of [`inverse_square`] at s (the same fallback rule).
 #[inline]
 pub fn inverse_square_pdf(h: f64, delta: f64, s0: f64, s1: f64, s: f64) -> f64 {
-    match inverse_square_angles(h, delta, s0, s1) {
-        Some((a, b)) => inverse_square_pdf_with(h, delta, b - a, s),
+    match inverse_square_span(h, delta, s0, s1) {
+        Some(span) => inverse_square_pdf_with(h, delta, span, s),
         None => 1.0 / (s1 - s0),
     }
 }
@@ -165,17 +170,19 @@ fn inverse_square_pdf_with(h: f64, delta: f64, dtheta: f64, s: f64) -> f64 {
     h / (dtheta * (h * h + (s - delta) * (s - delta)))
 }
 
-/// The angles subtended by the interval's ends, or None where the inverse-square density
-/// is numerically degenerate (h tiny relative to the interval's distances).
+/// The angle the interval subtends, theta_1 - theta_0 in (0, pi), as one atan2 (tan of the
+/// difference: h (s1 - s0) / (h^2 + (s0 - delta)(s1 - delta))), or None where the
+/// inverse-square density is numerically degenerate (h tiny relative to the interval's
+/// distances).
 #[inline]
-fn inverse_square_angles(h: f64, delta: f64, s0: f64, s1: f64) -> Option<(f64, f64)> {
-    let scale = (s0 - delta).abs().max((s1 - delta).abs()).max(s1 - s0);
+fn inverse_square_span(h: f64, delta: f64, s0: f64, s1: f64) -> Option<f64> {
+    let (a, b) = (s0 - delta, s1 - delta);
+    let scale = a.abs().max(b.abs()).max(s1 - s0);
     if !(h > 1e-7 * scale) || !(s1 > s0) {
         return None;
     }
-    let a = ((s0 - delta) / h).atan();
-    let b = ((s1 - delta) / h).atan();
-    (b - a > 1e-12).then_some((a, b))
+    let span = atan2(h * (s1 - s0), h * h + a * b);
+    (span > 1e-12).then_some(span)
 }
 
 #[cfg(test)]
@@ -471,6 +478,37 @@ pub(crate) mod tests {
                 |u| f.to_world(phong_lobe(u, n)),
                 |w| phong_lobe_pdf(w.dot(axis), n) as f64,
             );
+        }
+    }
+
+    /// The one-atan2 span and the sampler's tangent addition against the definition,
+    /// theta uniform between atan((s0 - delta) / h) and atan((s1 - delta) / h) and
+    /// s = delta + h tan(theta), in std's functions: the foot before, inside and after the
+    /// interval, near and far.
+    #[test]
+    fn inverse_square_matches_its_definition() {
+        let mut r = SampleRng::new(3, 1, 4);
+        for _ in 0..20_000 {
+            let scale = (r.f64() * 20.0 - 10.0).exp2();
+            let (s0, s1) = (r.f64() * scale, (1.0 + r.f64() * 3.0) * scale);
+            let delta = (r.f64() * 6.0 - 2.5) * scale;
+            let h = (r.f64() * 14.0 - 10.0).exp2() * scale;
+            let (t0, t1) = (((s0 - delta) / h).atan(), ((s1 - delta) / h).atan());
+            let want_pdf = h / ((t1 - t0) * (h * h + (s0 - delta).powi(2)));
+            let got_pdf = inverse_square_pdf(h, delta, s0, s1, s0);
+            assert!(
+                (got_pdf - want_pdf).abs() <= 1e-9 * want_pdf,
+                "pdf {got_pdf} vs {want_pdf}"
+            );
+            for u in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                let want = (delta + h * (t0 + u * (t1 - t0)).tan()).clamp(s0, s1);
+                let (got, _) = inverse_square(h, delta, s0, s1, u);
+                let tol = 1e-9 * (s1 - s0) + 1e-13 * delta.abs().max(s1.abs());
+                assert!(
+                    (got - want).abs() <= tol,
+                    "u {u}: {got} vs {want} (h {h}, delta {delta}, [{s0}, {s1}])"
+                );
+            }
         }
     }
 
