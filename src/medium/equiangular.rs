@@ -259,37 +259,18 @@ impl Setup {
     pub fn sample(&self, u: f64) -> (f64, f64) {
         let tan_phi = (u * self.span).tan();
         let (dist, a) = (self.dist, self.a);
-        // The density at the sample from the same tangents, a division beside the
-        // sample's own instead of a square root and a division after it (the pdf of a
-        // sample that rounding puts outside the interval is taken at the clamped t).
-        let (t, pdf) = if self.g == 0.0 {
-            // x - a = (D^2 + a^2) tau / (D - a tau), so r^2 = D^2 + x^2 = D^2 (D^2 + a^2)
-            // (1 + tau^2) / (D - a tau)^2.
-            let (q, den) = (dist * dist + a * a, dist - a * tan_phi);
-            let s_rel = q * tan_phi / den;
-            let pdf = self.speed * den * den / (self.span * dist * q * (1.0 + tan_phi * tan_phi));
-            (self.t0 + s_rel / self.speed, pdf)
+        let t = if self.g == 0.0 {
+            let s_rel = (dist * dist + a * a) * tan_phi / (dist - a * tan_phi);
+            self.t0 + s_rel / self.speed
         } else {
             // tan(theta / 2) = n / m, then x = D tan(theta) = 2 D n m / (m^2 - n^2), the
-            // difference of squares as a product (no cancellation where n -> +-m), and
-            // r = D (m^2 + n^2) / (m^2 - n^2): r (r + kb x) = D^2 (m^2 + n^2) (m^2 + n^2 +
-            // 2 kb n m) / (m^2 - n^2)^2.
+            // difference of squares as a product (no cancellation where n -> +-m).
             let (n, m) = (self.h0 + tan_phi * self.h1, 1.0 - a * tan_phi);
-            let diff = (m - n) * (m + n);
-            let x = 2.0 * dist * n * m / diff;
-            let sum = m * m + n * n;
-            let pdf = self.norm * diff * diff / (dist * dist * sum * (sum + 2.0 * self.kb * n * m));
-            ((self.delta + x) / self.speed, pdf)
+            let x = 2.0 * dist * n * m / ((m - n) * (m + n));
+            (self.delta + x) / self.speed
         };
-        // Where the ray passes within a millionth of its distances of the point, t's own
-        // rounding moves the density more than the closed form's: the density at t then.
-        let near = !(dist > 1e-6 * (t * self.speed).abs().max(self.delta.abs()));
-        if t >= self.t0 && t <= self.t1 && !near {
-            (t, pdf)
-        } else {
-            let t = t.clamp(self.t0, self.t1);
-            (t, self.pdf_inside(t))
-        }
+        let t = t.clamp(self.t0, self.t1);
+        (t, self.pdf_inside(t))
     }
 
     /// [`pdf`] with this set-up: the same bits.
@@ -665,13 +646,9 @@ mod tests {
                 for _ in 0..n {
                     let (t, p) = sample(o, d, t0, t1, c, g, rng.uniform()).unwrap();
                     assert!(t >= t0 && t <= t1, "{what}, g {g}: t={t}");
-                    // The sample's density comes from its tangents, pdf(t) from t: two
-                    // roundings of one number, each amplified by 1 / (1 - 2|g| / (1 + g^2))
-                    // where the kernel cancels (4.6e-11 apart at g 0.999, behind the point).
                     assert!(
-                        (p - pdf(o, d, t0, t1, c, g, t)).abs() <= 1e-9 * p,
-                        "{what}, g {g}: returned pdf {p} vs {}",
-                        pdf(o, d, t0, t1, c, g, t)
+                        (p - pdf(o, d, t0, t1, c, g, t)).abs() <= 1e-12 * p,
+                        "{what}, g {g}: returned pdf"
                     );
                     let bin = edges.partition_point(|&e| e <= t).clamp(1, bins) - 1;
                     counts[bin] += 1.0;
