@@ -899,9 +899,11 @@ mod tests {
             let delta = (c - a).dot(e);
             let h = ((c - a) - e * delta).length();
             let want = ((len - delta) / h).asinh() - (-delta / h).asinh();
-            let scale = ((len - delta) / h).abs().max((delta / h).abs()).max(1.0);
+            // std's difference of two asinh loses their size times epsilon where they are
+            // large and of one sign.
+            let size = ((len - delta) / h).abs().max((delta / h).abs()).max(1.0);
             assert!(
-                (integral - want).abs() <= 1e-12 * want + 1e-15 * scale,
+                (integral - want).abs() <= 1e-12 * want + 1e-15 * size,
                 "c {c}: {integral} vs {want}"
             );
         }
