@@ -1,7 +1,7 @@
 //! `verity diagnose` at 320x240: the time to name the mistake (target: under 10 s), for the
 //! worst case, a screenshot that nothing explains (so every pair of mistakes is tried).
 //!
-//! `cargo bench --bench diagnose`
+//! `cargo bench --features bench --bench diagnose`
 
 use std::path::Path;
 

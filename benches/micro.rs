@@ -1,4 +1,4 @@
-//! Criterion micro benchmarks: `cargo bench --bench micro` (release; a few seconds each).
+//! Criterion micro benchmarks: `cargo bench --features bench --bench micro` (release; a few seconds each).
 //!
 //! | group | what | rays / evaluations |
 //! |---|---|---|
