@@ -7,8 +7,9 @@
 //! with it on and off. These add:
 //! - it does what it is for: on rays across a beam whose edges ramp over half its width, the
 //!   variance of single scattering falls many times, and the two estimates agree ray by ray;
-//! - images with it on and off agree block by block on the showcase, spot.toml and
-//!   three_lights_fog (every order of scattering, MIS at the collisions included);
+//! - images with it off agree block by block with the scenes' own choices, which take it
+//!   (`common::off_against_auto`), on the showcase, spot.toml and three_lights_fog (every
+//!   order of scattering, MIS at the collisions included);
 //! - the key, the flag and `render -v`.
 
 use crate::common;
@@ -99,21 +100,16 @@ fn across_a_beam_the_falloff_samples_cut_the_variance_and_keep_the_mean() {
 
 #[test]
 fn images_with_the_falloff_samples_equal_those_without() {
-    let failures = common::on_off_departures(
+    let failures = common::off_against_auto(
         "equiangular_falloff",
         &[
             ("showcase", 192),
             ("spot", 384),
             ("bench/three_lights_fog", 192),
         ],
-        (41, 42),
-        |desc, on| {
-            desc.render.equiangular_falloff = if on {
-                EquiangularFalloffChoice::On
-            } else {
-                EquiangularFalloffChoice::Off
-            }
-        },
+        42,
+        |desc| desc.render.equiangular_falloff = EquiangularFalloffChoice::Off,
+        |plan| plan.medium.as_ref().is_some_and(|m| m.falloff),
     );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -7,8 +7,8 @@
 //! - it does what it is for: on rays that pass close to a point light in forward-scattering
 //!   fog, the variance of single scattering falls as the closed form of the weight's spread
 //!   says, and the two estimates agree;
-//! - images with it on and off agree block by block on the showcase, spot.toml and
-//!   three_lights_fog;
+//! - images with it off agree block by block with the scenes' own choices, which take it
+//!   (`common::off_against_auto`), on the showcase, spot.toml and three_lights_fog;
 //! - the key, the flag and `render -v`.
 
 use crate::common;
@@ -86,16 +86,20 @@ fn near_a_light_the_phase_product_cuts_the_variance_and_keeps_the_mean() {
 
 #[test]
 fn images_with_the_phase_product_equal_those_without() {
-    use verity::scene::desc::EquiangularPhaseChoice::{Off, On};
-    let failures = common::on_off_departures(
+    let failures = common::off_against_auto(
         "equiangular_phase",
         &[
             ("showcase", 192),
             ("spot", 384),
             ("bench/three_lights_fog", 192),
         ],
-        (31, 32),
-        |desc, on| desc.render.equiangular_phase = if on { On } else { Off },
+        32,
+        |desc| desc.render.equiangular_phase = verity::scene::desc::EquiangularPhaseChoice::Off,
+        |plan| {
+            plan.medium
+                .as_ref()
+                .is_some_and(|m| m.equiangular.g() != 0.0)
+        },
     );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

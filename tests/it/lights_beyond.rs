@@ -6,8 +6,9 @@
 //! - it does what it is for: where free flight chooses on the camera segment
 //!   (`medium_split = "none"`), the floor's light no longer depends on that choice, and
 //!   each ray's variance falls to what the in-scattering leaves, with the same mean;
-//! - images with it on and off agree block by block on three lights in fog, the showcase
-//!   and a point light in fog (every order, the later segments' choices included);
+//! - images with it off agree block by block with the scenes' own choices, which take it
+//!   (`common::off_against_auto`), on three lights in fog, the showcase and a point light
+//!   in fog (every order, the later segments' choices included);
 //! - the key, the flag, `render -v` and the settings fingerprint.
 
 use crate::common;
@@ -94,21 +95,16 @@ fn the_floors_light_no_longer_depends_on_free_flights_choice() {
 
 #[test]
 fn images_with_the_lights_beyond_equal_those_without() {
-    let failures = common::on_off_departures(
+    let failures = common::off_against_auto(
         "lights_beyond",
         &[
             ("bench/three_lights_fog", 192),
             ("showcase", 192),
             ("bench/point_uniform_fog", 128),
         ],
-        (51, 52),
-        |desc, on| {
-            desc.render.lights_beyond = if on {
-                LightsBeyondChoice::On
-            } else {
-                LightsBeyondChoice::Off
-            }
-        },
+        52,
+        |desc| desc.render.lights_beyond = LightsBeyondChoice::Off,
+        |plan| plan.medium.as_ref().is_some_and(|m| m.lights_beyond),
     );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

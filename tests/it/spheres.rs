@@ -2,9 +2,10 @@
 //! integrator::direction). The cone's density and sampler, and the shares, are unit tests
 //! there.
 //!
-//! - Unbiased: images with the cones on equal those with them off within 4.5 sigma, image
-//!   mean and blocks, on the showcase (the mixture is otherwise off there) and spot.toml
-//!   (lights aimed at and footprints beside them).
+//! - Unbiased: images with the cones off equal the scenes' own choices, which take them
+//!   (`common::off_against_auto`), within 4.5 sigma, image mean and blocks, on the showcase
+//!   (the mixture is otherwise off there) and spot.toml (lights aimed at and footprints
+//!   beside them).
 //! - It does what it is for: the fog around a spot-lit ball loses variance.
 //! - The plan: which spheres are lit (inside the spot's cone, not emitting, reflecting),
 //!   what "on", "off", `direction_sampling = "bsdf"` and max_depth 1 do, what `render -v`
@@ -15,27 +16,22 @@ use crate::common;
 use verity::plan::Plan;
 use verity::scene::desc::{LIT_SPHERE_SAMPLING_CHOICES, pick};
 
-/// `scenes/NAME.toml` at 40x30 with independent numbers (honest variances), `spp`, `seed`
-/// and `lit_sphere_sampling` set.
-fn scene_file(name: &str, mode: &str, spp: u32, seed: u64) -> verity::Scene {
-    let mut desc = common::example(name, "independent", (40, 30), spp, seed);
-    desc.render.lit_sphere_sampling = pick("lit", mode, LIT_SPHERE_SAMPLING_CHOICES).unwrap();
-    verity::Scene::build(&desc).unwrap()
-}
-
 #[test]
 fn cones_on_render_the_image_of_cones_off() {
-    let mut failures = Vec::new();
-    for (name, spp) in [("showcase", 256), ("spot", 512)] {
-        let on = common::run(&scene_file(name, "on", spp, 21), None);
-        let off = common::run(&scene_file(name, "off", spp, 22), None);
-        failures.extend(common::block_departures(
-            &format!("{name}, cones on against off,"),
-            &common::blocks(&off, 4),
-            &common::blocks(&on, 4),
-            4.5,
-        ));
-    }
+    let failures = common::off_against_auto(
+        "lit_sphere_sampling (the cones)",
+        &[("showcase", 256), ("spot", 512)],
+        22,
+        |desc| {
+            desc.render.lit_sphere_sampling =
+                pick("lit", "off", LIT_SPHERE_SAMPLING_CHOICES).unwrap()
+        },
+        |plan| {
+            plan.direction
+                .as_ref()
+                .is_some_and(|d| !d.spheres.is_empty())
+        },
+    );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 

@@ -274,29 +274,75 @@ pub fn block_departures(
     out
 }
 
+/// The samples per pixel of each project scene's shared image ([`auto_blocks`]): as many as
+/// the most any test compared with it took before they shared it.
+fn auto_spp(name: &str) -> u32 {
+    match name {
+        "spot" | "bench/spot_height_fog" | "bench/spot_unbounded_fog" => 512,
+        "showcase" | "bench/three_lights_fog" => 256,
+        "gltf_in_fog" => 64,
+        _ => 128,
+    }
+}
+
+/// The blocks ([`blocks`], 4 x 4) of the project's `scenes/NAME.toml` rendered with every
+/// key as its file gives it, auto where it says nothing: 40x30, independent numbers (honest
+/// variances), [`auto_spp`] samples, seed 7. Rendered once per run of the suite and shared
+/// by every test that compares a technique turned off against the scene's own choices
+/// ([`off_against_auto`]): each of those renders only its own side, and they used to render
+/// this one each, with its technique set on, at a seed of its own. The cache holds one cell
+/// per scene, so tests of different scenes render in parallel and a test that needs a scene
+/// another is rendering waits for it.
+pub fn auto_blocks(name: &str) -> Vec<(f64, f64)> {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Cell = Arc<OnceLock<Vec<(f64, f64)>>>;
+    static CELLS: OnceLock<Mutex<HashMap<String, Cell>>> = OnceLock::new();
+    let cell = CELLS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap()
+        .entry(name.to_string())
+        .or_default()
+        .clone();
+    cell.get_or_init(|| {
+        let desc = example(name, "independent", (40, 30), auto_spp(name), 7);
+        blocks(&run(&Scene::build(&desc).unwrap(), None), 4)
+    })
+    .clone()
+}
+
 /// Where the project's scenes `scenes` ((name, spp)) render differently with a technique
-/// on and off: each at 40x30 with independent numbers, `set(desc, on)` choosing the
-/// technique, on with seed `seeds.0` and off with `seeds.1`, compared block by block
-/// ([`blocks`], 4 x 4) at 4.5 standard deviations; lines begin "NAME, `what` on against
-/// off,". Empty where every image agrees.
-pub fn on_off_departures(
+/// off than with the scene's own choices ([`auto_blocks`]), which must take it: `off(desc)`
+/// turns the technique off, `takes(plan)` says whether a plan takes it. Off renders at
+/// 40x30 with independent numbers, `spp` samples and seed `seed`; the two are compared
+/// block by block ([`blocks`], 4 x 4) at 4.5 standard deviations. Lines begin "NAME, `what`
+/// off against auto (on),"; a scene whose plan under auto does not take the technique is a
+/// line too. Empty where every image agrees.
+pub fn off_against_auto(
     what: &str,
     scenes: &[(&str, u32)],
-    seeds: (u64, u64),
-    set: impl Fn(&mut SceneDesc, bool),
+    seed: u64,
+    off: impl Fn(&mut SceneDesc),
+    takes: impl Fn(&verity::plan::Plan) -> bool,
 ) -> Vec<String> {
     let mut failures = Vec::new();
     for &(name, spp) in scenes {
-        let render = |on: bool, seed: u64| {
-            let mut desc = example(name, "independent", (40, 30), spp, seed);
-            set(&mut desc, on);
-            run(&Scene::build(&desc).unwrap(), None)
-        };
-        let (on, off) = (render(true, seeds.0), render(false, seeds.1));
+        let auto = example(name, "independent", (40, 30), auto_spp(name), 7);
+        let plan = verity::plan::Plan::of(&Scene::build(&auto).unwrap());
+        if !takes(&plan) {
+            failures.push(format!(
+                "{name}: the plan under auto does not take {what}: {plan}"
+            ));
+            continue;
+        }
+        let mut desc = example(name, "independent", (40, 30), spp, seed);
+        off(&mut desc);
+        let image = run(&Scene::build(&desc).unwrap(), None);
         failures.extend(block_departures(
-            &format!("{name}, {what} on against off,"),
-            &blocks(&off, 4),
-            &blocks(&on, 4),
+            &format!("{name}, {what} off against auto (on),"),
+            &auto_blocks(name),
+            &blocks(&image, 4),
             4.5,
         ));
     }
