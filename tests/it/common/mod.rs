@@ -274,25 +274,25 @@ pub fn block_departures(
     out
 }
 
-/// The samples per pixel of each project scene's shared image ([`auto_blocks`]): as many as
-/// the most any test compared with it took before they shared it.
-fn auto_spp(name: &str) -> u32 {
-    match name {
-        "spot" | "bench/spot_height_fog" | "bench/spot_unbounded_fog" => 512,
+/// The project's `scenes/NAME.toml` with every key as its file gives it, auto where it says
+/// nothing, for the shared image ([`auto_blocks`]): 40x30, independent numbers (honest
+/// variances), seed 7, and as many samples as the most any test compared with it took
+/// before they shared it.
+fn auto_desc(name: &str) -> SceneDesc {
+    let spp = match name {
+        "spot" => 512,
         "showcase" | "bench/three_lights_fog" => 256,
-        "gltf_in_fog" => 64,
         _ => 128,
-    }
+    };
+    example(name, "independent", (40, 30), spp, 7)
 }
 
-/// The blocks ([`blocks`], 4 x 4) of the project's `scenes/NAME.toml` rendered with every
-/// key as its file gives it, auto where it says nothing: 40x30, independent numbers (honest
-/// variances), [`auto_spp`] samples, seed 7. Rendered once per run of the suite and shared
-/// by every test that compares a technique turned off against the scene's own choices
-/// ([`off_against_auto`]): each of those renders only its own side, and they used to render
-/// this one each, with its technique set on, at a seed of its own. The cache holds one cell
-/// per scene, so tests of different scenes render in parallel and a test that needs a scene
-/// another is rendering waits for it.
+/// The blocks ([`blocks`], 4 x 4) of [`auto_desc`]'s render. Rendered once per run of the
+/// suite and shared by every test that compares a technique turned off against the scene's
+/// own choices ([`off_against_auto`]): each of those renders only its own side, and they
+/// used to render this one each, with its technique set on, at a seed of its own. The cache
+/// holds one cell per scene, so tests of different scenes render in parallel and a test
+/// that needs a scene another is rendering waits for it.
 pub fn auto_blocks(name: &str) -> Vec<(f64, f64)> {
     use std::collections::HashMap;
     use std::sync::{Arc, Mutex, OnceLock};
@@ -305,11 +305,8 @@ pub fn auto_blocks(name: &str) -> Vec<(f64, f64)> {
         .entry(name.to_string())
         .or_default()
         .clone();
-    cell.get_or_init(|| {
-        let desc = example(name, "independent", (40, 30), auto_spp(name), 7);
-        blocks(&run(&Scene::build(&desc).unwrap(), None), 4)
-    })
-    .clone()
+    cell.get_or_init(|| blocks(&run(&Scene::build(&auto_desc(name)).unwrap(), None), 4))
+        .clone()
 }
 
 /// Where the project's scenes `scenes` ((name, spp)) render differently with a technique
@@ -328,8 +325,7 @@ pub fn off_against_auto(
 ) -> Vec<String> {
     let mut failures = Vec::new();
     for &(name, spp) in scenes {
-        let auto = example(name, "independent", (40, 30), auto_spp(name), 7);
-        let plan = verity::plan::Plan::of(&Scene::build(&auto).unwrap());
+        let plan = verity::plan::Plan::of(&Scene::build(&auto_desc(name)).unwrap());
         if !takes(&plan) {
             failures.push(format!(
                 "{name}: the plan under auto does not take {what}: {plan}"
